@@ -1,0 +1,24 @@
+# The two entry points of the README. Both run the set-up first (idempotent, skips what is there).
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+ORT_DYLIB_PATH ?= $(firstword $(wildcard $(CURDIR)/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.*))
+export ORT_DYLIB_PATH
+
+.PHONY: help setup test check fmt bench
+
+help:
+	@echo "make test    set up, then formatting, clippy (warnings denied) and every test"
+	@echo "make bench   the benchmarks recorded in docs/benchmarks.md"
+
+setup:
+	@bash scripts/setup.sh
+
+# What CI runs (.ci/run calls exactly this).
+test: setup
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets --all-features -- -D warnings
+	cargo test --workspace --all-features
+
+bench: setup
+	cargo bench -p pillow-protocol --bench codec
