@@ -1,0 +1,172 @@
+//! The running twin: the arm and the world behind one lock, a stepping thread that owns the
+//! simulated clock, and completion notices for the servers that wait on commands.
+//!
+//! Clock: by default the twin steps as fast as the CPU allows while anything moves (a 6 s move
+//! takes milliseconds) and idles when the arm is still and every body is at rest; with
+//! `realtime` it keeps simulated time at wall-clock pace, which tests that stop a move midway
+//! need. The servers never step the world themselves; they start commands on the arm and wait
+//! for the matching [`Outcome`].
+
+use crate::arm::{Arm, Finished, Outcome};
+use crate::world::World;
+use pillow_protocol::site::Site;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+/// Everything the stepping thread advances.
+pub struct TwinState {
+    pub arm: Arm,
+    pub world: World,
+    pub site: Site,
+    /// Outcomes of finished commands not yet collected by a waiter.
+    finished: HashMap<u64, Outcome>,
+    pub sim_time_s: f64,
+}
+
+impl TwinState {
+    pub fn new(arm: Arm, world: World, site: Site) -> TwinState {
+        TwinState {
+            arm,
+            world,
+            site,
+            finished: HashMap::new(),
+            sim_time_s: 0.0,
+        }
+    }
+
+    fn busy(&self) -> bool {
+        self.arm.is_busy() || !self.world.is_at_rest()
+    }
+
+    /// One physics step of the arm and the world.
+    fn step(&mut self) -> Option<Finished> {
+        let dt = self.world.params().dt_s as f64;
+        let finished = self.arm.step(dt);
+        self.world.step(&mut self.arm);
+        self.sim_time_s += dt;
+        finished
+    }
+}
+
+pub struct Twin {
+    state: Mutex<TwinState>,
+    wake: Condvar,
+    generation: watch::Sender<u64>,
+    realtime: bool,
+    stop: AtomicBool,
+}
+
+impl Twin {
+    pub fn new(state: TwinState, realtime: bool) -> Arc<Twin> {
+        let (generation, _) = watch::channel(0);
+        Arc::new(Twin {
+            state: Mutex::new(state),
+            wake: Condvar::new(),
+            generation,
+            realtime,
+            stop: AtomicBool::new(false),
+        })
+    }
+
+    pub fn realtime(&self) -> bool {
+        self.realtime
+    }
+
+    fn lock(&self) -> MutexGuard<'_, TwinState> {
+        // A panic while holding the lock would be a bug in the twin; keep serving regardless.
+        self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// Runs `f` on the state and wakes the stepping thread (something may have started).
+    pub fn with<R>(&self, f: impl FnOnce(&mut TwinState) -> R) -> R {
+        let r = f(&mut self.lock());
+        self.wake.notify_all();
+        r
+    }
+
+    /// Waits until command `id` has finished and returns its outcome.
+    pub async fn wait_for(&self, id: u64) -> Outcome {
+        let mut rx = self.generation.subscribe();
+        loop {
+            if let Some(outcome) = self.lock().finished.remove(&id) {
+                return outcome;
+            }
+            if rx.changed().await.is_err() {
+                return Outcome::Rejected("the twin stopped".into());
+            }
+        }
+    }
+
+    /// Forgets the outcome of a command nobody will wait for (Modbus-started commands).
+    pub fn discard(&self, id: u64) {
+        self.lock().finished.remove(&id);
+    }
+
+    pub fn shutdown(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        self.wake.notify_all();
+    }
+
+    /// Steps for `sim_s` of simulated time regardless of activity (tests, settling).
+    pub fn advance(&self, sim_s: f64) {
+        let mut state = self.lock();
+        let dt = state.world.params().dt_s as f64;
+        let steps = (sim_s / dt).round() as usize;
+        for _ in 0..steps {
+            if let Some(f) = state.step() {
+                state.finished.insert(f.id, f.outcome);
+                self.generation.send_modify(|g| *g += 1);
+            }
+        }
+    }
+
+    /// The stepping thread's body; returns when [`Twin::shutdown`] is called.
+    pub fn run(self: &Arc<Self>) {
+        // (wall instant, simulated time) at the start of the current burst of activity
+        let mut anchor: Option<(Instant, f64)> = None;
+        while !self.stop.load(Ordering::SeqCst) {
+            let mut state = self.lock();
+            if !state.busy() {
+                anchor = None;
+                // idle: wait for a command (or a periodic check, e.g. a body starting to fall)
+                let (guard, _) = self
+                    .wake
+                    .wait_timeout(state, Duration::from_millis(20))
+                    .unwrap_or_else(|poisoned| poisoned.into_inner());
+                drop(guard);
+                continue;
+            }
+            let (wall0, sim0) = *anchor.get_or_insert((Instant::now(), state.sim_time_s));
+            let batch = if self.realtime { 1 } else { 12 };
+            let mut any = false;
+            for _ in 0..batch {
+                if let Some(f) = state.step() {
+                    state.finished.insert(f.id, f.outcome);
+                    any = true;
+                }
+            }
+            let sim_elapsed_s = state.sim_time_s - sim0;
+            drop(state);
+            if any {
+                self.generation.send_modify(|g| *g += 1);
+            }
+            if self.realtime {
+                let target = wall0 + Duration::from_secs_f64(sim_elapsed_s.max(0.0));
+                if let Some(wait) = target.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+            }
+        }
+    }
+
+    /// Starts the stepping thread.
+    pub fn spawn(self: &Arc<Self>) -> std::io::Result<std::thread::JoinHandle<()>> {
+        let twin = Arc::clone(self);
+        std::thread::Builder::new()
+            .name("twin-clock".into())
+            .spawn(move || twin.run())
+    }
+}
