@@ -37,3 +37,7 @@ pub async fn start_robot_servers(
     });
     Ok(addrs)
 }
+pub mod camera;
+pub mod dataset;
+pub mod experiments;
+pub mod node;

@@ -25,16 +25,18 @@ pub struct PhysicsParams {
     /// Gap between neighbouring cells (keeps their colliders apart; the joints hold them).
     pub cell_gap_m: f32,
     /// Stiffness of the joints between cells: natural frequency and damping of the soft
-    /// constraint. 25 Hz lets a 0.15 kg pillow bend a few millimetres when pulled from one
-    /// corner and stay in one piece at a 1/120 s step.
+    /// constraint. 200 Hz keeps the filling in one piece at a 1/120 s step while letting it
+    /// flex by a millimetre or two; the pillowcase's slack, not the filling, carries most of the
+    /// deformation the paper saw (tuned in docs/twin.md).
     pub cell_joint_hz: f32,
     pub cell_joint_damping: f32,
     /// How far the pillowcase can shift over the filling before it drags it, each way along
     /// the pillow's axes: the fabric's slack (paper Sec. 5.2: changes below ~1 cm often only
-    /// deformed the pillowcase).
+    /// deformed the pillowcase). 4 mm each way reproduces that (docs/twin.md).
     pub case_slack_m: f32,
     /// How far the pillowcase can turn over the filling before it turns it (paper: changes
-    /// below ~15° often only deformed the pillowcase).
+    /// below ~15° often only deformed the pillowcase); 3° each way, with the pinch's own
+    /// compliance, reproduces it (docs/twin.md).
     pub case_slack_rad: f32,
     /// Friction between case and filling, as the force the case needs to slide over it: the
     /// case stays where it was left instead of flapping back.
@@ -69,10 +71,10 @@ impl Default for PhysicsParams {
             cells_along_length: 3,
             cells_along_width: 2,
             cell_gap_m: 0.004,
-            cell_joint_hz: 25.0,
+            cell_joint_hz: 200.0,
             cell_joint_damping: 1.0,
-            case_slack_m: 0.008,
-            case_slack_rad: 10f32.to_radians(),
+            case_slack_m: 0.004,
+            case_slack_rad: 3f32.to_radians(),
             case_friction_n: 0.3,
             case_mass_kg: 0.02,
             pinch_reach_m: 0.02,

@@ -41,6 +41,17 @@ impl TwinState {
         self.arm.is_busy() || !self.world.is_at_rest()
     }
 
+    /// Steps the world (the arm idle) until everything is at rest, at most `max_s`.
+    fn settle_world(&mut self, max_s: f64) {
+        let dt = self.world.params().dt_s as f64;
+        let mut t = 0.0;
+        while t < max_s && !self.arm.is_busy() && !self.world.is_at_rest() {
+            self.world.step(&mut self.arm);
+            self.sim_time_s += dt;
+            t += dt;
+        }
+    }
+
     /// One physics step of the arm and the world.
     fn step(&mut self) -> Option<Finished> {
         let dt = self.world.params().dt_s as f64;
@@ -50,6 +61,9 @@ impl TwinState {
         finished
     }
 }
+
+/// Longest settling after a command in fast-clock mode.
+const SETTLE_AFTER_COMMAND_S: f64 = 3.0;
 
 pub struct Twin {
     state: Mutex<TwinState>,
@@ -147,6 +161,12 @@ impl Twin {
                     state.finished.insert(f.id, f.outcome);
                     any = true;
                 }
+            }
+            if any && !self.realtime {
+                // Fast clock: let the world come to rest before anyone hears that the command
+                // ended, so the next command starts from a state that does not depend on
+                // wall-clock timing (same seed and commands → same truth).
+                state.settle_world(SETTLE_AFTER_COMMAND_S);
             }
             let sim_elapsed_s = state.sim_time_s - sim0;
             drop(state);

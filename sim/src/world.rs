@@ -29,6 +29,9 @@ fn all_pillows() -> Group {
     Group::from_bits_truncate(0xffff << 8)
 }
 
+/// How far drawn pillow cells reach into their neighbours (hides the seams between cells).
+const PILLOW_DRAW_OVERLAP_M: f32 = 0.006;
+
 /// A box to draw: the renderer's view of the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DrawBox {
@@ -480,6 +483,23 @@ impl World {
         };
         let tip = grasp.translation.vector + approach * 0.004;
         let mut hits = vec![0usize; self.pillows.len()];
+        // the point between the fingertips must itself be in a pillow: fingers that close
+        // beside the pillow gather nothing, however close its edge
+        let mut under_tips = None;
+        // (a ball as wide as the gaps between cells: the pillowcase covers those)
+        let tips = rapier3d::parry::shape::Ball::new(self.params.cell_gap_m);
+        let tips_pose = Pose::from_translation(v3(tip));
+        for (_, collider) in self
+            .phys
+            .intersect_shape(tips_pose, &tips, QueryFilter::only_dynamic())
+        {
+            if let Some(body) = collider.parent() {
+                under_tips = under_tips.or(self.pillows.iter().position(|pl| pl.cells.contains(&body)));
+            }
+        }
+        let Some(under_tips) = under_tips else {
+            return GraspEvent::ClosedOnNothing;
+        };
         let samples = [-1.0, 0.0, 1.0];
         for a in samples {
             for b in samples {
@@ -493,14 +513,10 @@ impl World {
                 }
             }
         }
-        let best = hits
-            .iter()
-            .enumerate()
-            .max_by_key(|(_, h)| **h)
-            .map(|(k, h)| (k, *h));
-        let Some((k, count)) = best.filter(|(_, h)| *h >= 3) else {
+        let (k, count) = (under_tips, hits.get(under_tips).copied().unwrap_or(0));
+        if count < 3 {
             return GraspEvent::ClosedOnNothing;
-        };
+        }
         let share = count as f32 / 9.0;
         let case = self.pillows[k].case;
         let Some(case_pose) = self.phys.bodies.get(case).map(|b| iso_from_pose(b.position())) else {
@@ -586,14 +602,35 @@ impl World {
                 object_id: id,
             })
         };
+        // Pillow cells are drawn grown towards their neighbours (never outwards), so the
+        // filling reads as one cushion with its true footprint rather than separate blocks.
+        let (nx, ny) = (
+            self.params.cells_along_length.max(1),
+            self.params.cells_along_width.max(1),
+        );
+        let grow = (self.params.cell_gap_m / 2.0 + PILLOW_DRAW_OVERLAP_M) as f64;
         for p in &self.pillows {
-            for c in &p.cells {
-                out.extend(boxed(
-                    *c,
-                    p.cell_half_m,
-                    p.kind.color_rgb,
-                    (p.id + 1).min(99) as u16,
-                ));
+            for (k, c) in p.cells.iter().enumerate() {
+                let (i, j) = (k / ny, k % ny);
+                let lo = [if i > 0 { grow } else { 0.0 }, if j > 0 { grow } else { 0.0 }];
+                let hi = [
+                    if i + 1 < nx { grow } else { 0.0 },
+                    if j + 1 < ny { grow } else { 0.0 },
+                ];
+                let Some(b) = self.phys.bodies.get(*c) else {
+                    continue;
+                };
+                let shift = Translation3::new((hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, 0.0);
+                out.push(DrawBox {
+                    pose_in_robot: iso_from_pose(b.position()) * shift,
+                    half_extents_m: [
+                        p.cell_half_m.x as f64 + (lo[0] + hi[0]) / 2.0,
+                        p.cell_half_m.y as f64 + (lo[1] + hi[1]) / 2.0,
+                        p.cell_half_m.z as f64,
+                    ],
+                    color_rgb: p.kind.color_rgb,
+                    object_id: (p.id + 1).min(99) as u16,
+                });
             }
         }
         for (i, t) in self.toys.iter().enumerate() {

@@ -3,3 +3,4 @@
 
 mod physics;
 mod servers;
+mod services;
