@@ -22,3 +22,5 @@ test: setup
 
 bench: setup
 	cargo bench -p pillow-protocol --bench codec
+	cargo bench -p pillow-sim --bench twin
+	cargo run -p niryo-one --release --example ik_bench

@@ -97,7 +97,7 @@ pub struct RawBed {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SiteError {
-    #[error("cannot read site file {path}: {source}")]
+    #[error("cannot read site file {path}")]
     Read {
         path: String,
         #[source]

@@ -105,6 +105,44 @@ async fn tcp_commands_and_error_shapes() {
         (v[0] - 0.2452).abs() < 1e-4 && v[1].abs() < 1e-4 && (v[2] - 0.4175).abs() < 1e-4,
         "{pose}"
     );
+    // poses: MOVE_POSE to a reachable pose, SHIFT_POSE relative to it, out-of-range refused
+    assert_eq!(
+        ask(&mut c, "MOVE_POSE:0.25,0.05,0.2,0.0,1.5707,0.0").await,
+        "MOVE_POSE:OK"
+    );
+    let pose = ask(&mut c, "GET_POSE").await;
+    let v: Vec<f64> = pose
+        .trim_start_matches("GET_POSE:OK,")
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    assert!(
+        (v[0] - 0.25).abs() < 1e-3 && (v[1] - 0.05).abs() < 1e-3 && (v[2] - 0.2).abs() < 1e-3,
+        "{pose}"
+    );
+    assert_eq!(ask(&mut c, "SHIFT_POSE:Z,0.05").await, "SHIFT_POSE:OK");
+    let pose = ask(&mut c, "GET_POSE").await;
+    let z: f64 = pose
+        .trim_start_matches("GET_POSE:OK,")
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((z - 0.25).abs() < 1e-3, "{pose}");
+    assert!(ask(&mut c, "SHIFT_POSE:Z,0").await.starts_with("SHIFT_POSE:KO,"));
+    assert!(
+        ask(&mut c, "MOVE_POSE:0.9,0,0.2,0,1.57,0")
+            .await
+            .starts_with("MOVE_POSE:KO,")
+    );
+    assert!(
+        ask(&mut c, "MOVE_POSE:0.45,0.3,0.6,0,1.57,0")
+            .await
+            .starts_with("MOVE_POSE:KO,"),
+        "unreachable"
+    );
+    assert_eq!(ask(&mut c, "MOVE_JOINTS:0,0,0,0,0,0").await, "MOVE_JOINTS:OK");
     // beyond the URDF limit of joint 2 (the robot's validator alone would accept -1.7)
     let limit = ask(&mut c, "MOVE_JOINTS:0,-1.7,0,0,0,0").await;
     assert!(limit.starts_with("MOVE_JOINTS:KO,"), "{limit}");
@@ -157,6 +195,20 @@ async fn a_second_tcp_client_waits_for_the_first() {
             .unwrap()
             .starts_with("GET_JOINTS:OK")
     );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_client_that_disconnects_mid_move_leaves_a_consistent_state() {
+    let r = robot(true, Arm::ready(ArmConfig::default(), Joints::STRAIGHT_FORWARD)).await;
+    let mut c = TcpStream::connect(r.tcp).await.unwrap();
+    c.write_all(b"MOVE_JOINTS:1.0,0,0,0,0,0").await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    drop(c); // the move goes on: disconnecting does not stop the robot
+    let mut c = TcpStream::connect(r.tcp).await.unwrap();
+    // served once the first client's move has ended
+    let joints = ask(&mut c, "GET_JOINTS").await;
+    assert_eq!(joints, "GET_JOINTS:OK,1.0,0.0,0.0,0.0,0.0,0.0");
+    assert_eq!(ask(&mut c, "MOVE_JOINTS:0,0,0,0,0,0").await, "MOVE_JOINTS:OK");
 }
 
 async fn modbus(addr: SocketAddr) -> tokio_modbus::client::Context {
