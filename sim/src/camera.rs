@@ -195,7 +195,12 @@ impl CameraTwin {
                 robot_from_camera,
             },
             lighting: Lighting::default(),
-            sensor: SensorModel::default(),
+            // A D415's projector still reads dark-blue fabric (linear luminance ~0.03): only
+            // near-black surfaces lose their depth.
+            sensor: SensorModel {
+                dark_albedo_threshold: 0.015,
+                ..SensorModel::default()
+            },
             renderer: Renderer::new(),
             frame: Frame::empty(),
             sequence: 0,

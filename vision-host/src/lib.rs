@@ -1,0 +1,7 @@
+//! `vision-host`: the perception side of the pillow-placement system — R2O reprojection,
+//! the YOLOv4-tiny runtime, orientation estimation, calibration — and, in time, the
+//! placement loop that orchestrates the robots it serves.
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+pub mod r2o;

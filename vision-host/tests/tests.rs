@@ -1,0 +1,4 @@
+//! The vision host's integration-test binary (see TESTING.md).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod r2o;
