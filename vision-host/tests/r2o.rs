@@ -14,14 +14,14 @@ fn park() -> Joints {
     Joints([-1.4, 0.5, -1.25, 0.0, 0.0, 0.0])
 }
 
-fn frame(world: &World, site: &Site) -> (CameraTwin, pillow_sim_render::Frame) {
+pub fn frame_of(world: &World, site: &Site) -> (CameraTwin, pillow_sim_render::Frame) {
     let mut camera = CameraTwin::new(true_mount(site, Some(3), 0.008, 1f64.to_radians()), 9);
     let meshes = scene_meshes(world, site, &park(), 1.0);
     let f = camera.render(&meshes).clone();
     (camera, f)
 }
 
-fn pose_of(camera: &CameraTwin) -> CameraPose {
+pub fn pose_of(camera: &CameraTwin) -> CameraPose {
     let i = camera.model.intrinsics;
     CameraPose {
         fx_px: i.fx_px,
@@ -34,7 +34,7 @@ fn pose_of(camera: &CameraTwin) -> CameraPose {
     }
 }
 
-fn grid(site: &Site) -> OverheadGrid {
+pub fn grid(site: &Site) -> OverheadGrid {
     let corners: Vec<[f64; 2]> = site
         .bed
         .corners_in_robot()
@@ -48,7 +48,7 @@ fn grid(site: &Site) -> OverheadGrid {
 fn bare_bed_heights_are_flat_within_3_mm() {
     let site = Site::paper_default();
     let world = World::new(&site, PhysicsParams::default());
-    let (camera, f) = frame(&world, &site);
+    let (camera, f) = frame_of(&world, &site);
     let g = grid(&site);
     let o = reproject(&pose_of(&camera), &g, &f.rgb, &f.depth_mm, 0.001, 2).unwrap();
     let (mut sq, mut n) = (0.0f64, 0);
@@ -88,7 +88,7 @@ fn a_pillow_stands_out_at_its_height_and_the_reference_agrees() {
     let pose = BedPose::new(0.33, 0.05, 0.6);
     world.add_pillow(0, &PillowKind::paper_green(), pose);
     world.settle(2.0);
-    let (camera, f) = frame(&world, &site);
+    let (camera, f) = frame_of(&world, &site);
     let g = grid(&site);
     let cam = pose_of(&camera);
     let fast = reproject(&cam, &g, &f.rgb, &f.depth_mm, 0.001, 2).unwrap();
@@ -124,7 +124,7 @@ fn a_pillow_stands_out_at_its_height_and_the_reference_agrees() {
 fn bad_frames_are_errors() {
     let site = Site::paper_default();
     let world = World::new(&site, PhysicsParams::default());
-    let (camera, f) = frame(&world, &site);
+    let (camera, f) = frame_of(&world, &site);
     let g = grid(&site);
     let cam = pose_of(&camera);
     assert!(reproject(&cam, &g, &f.rgb[..100], &f.depth_mm, 0.001, 2).is_err());

@@ -1,4 +1,6 @@
 //! The vision host's integration-test binary (see TESTING.md).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod detector;
+mod orientation;
 mod r2o;
