@@ -1,6 +1,7 @@
 //! The vision host's integration-test binary (see TESTING.md).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod calibration;
 mod detector;
 mod orientation;
 mod r2o;
