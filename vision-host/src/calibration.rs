@@ -159,7 +159,7 @@ pub fn solve(
     };
     let mut rmat = Mat::default();
     opencv::calib3d::rodrigues_def(&rvec, &mut rmat).map_err(cv)?;
-    let g = |r: i32, c: i32| rmat.at_2d::<f64>(r, c).map(|v| *v).map_err(cv);
+    let g = |r: i32, c: i32| rmat.at_2d::<f64>(r, c).copied().map_err(cv);
     let r = Matrix3::new(
         g(0, 0)?,
         g(0, 1)?,
@@ -171,7 +171,7 @@ pub fn solve(
         g(2, 1)?,
         g(2, 2)?,
     );
-    let t = |i: i32| tvec.at_2d::<f64>(i, 0).map(|v| *v).map_err(cv);
+    let t = |i: i32| tvec.at_2d::<f64>(i, 0).copied().map_err(cv);
     let camera_from_robot = Isometry3::from_parts(
         Translation3::new(t(0)?, t(1)?, t(2)?),
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
@@ -183,7 +183,7 @@ pub fn solve(
         inliers: m,
         points: n,
     };
-    if !(rms <= max_rms_px) {
+    if rms.is_nan() || rms > max_rms_px {
         return Err(CalibrationError::Residuals {
             rms_px: rms,
             max_px: max,
