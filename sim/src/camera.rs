@@ -170,6 +170,75 @@ pub fn arm_meshes(joints: &Joints, gripper_opening: f64) -> Vec<Mesh> {
     out
 }
 
+/// A printed checkerboard lying on the bed (for cross-checking the bed plane in calibration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Checkerboard {
+    /// Corner of the first square in the robot frame, on the bed top.
+    pub origin_m: [f64; 2],
+    pub yaw_rad: f64,
+    pub squares: [u32; 2],
+    pub square_m: f64,
+}
+
+impl Checkerboard {
+    /// A 7 × 5 board of 3 cm squares centred on the bed.
+    pub fn centred(site: &Site) -> Checkerboard {
+        let (squares, square_m) = ([7u32, 5u32], 0.03);
+        let (hx, hy) = (
+            squares[0] as f64 * square_m / 2.0,
+            squares[1] as f64 * square_m / 2.0,
+        );
+        let (s, c) = site.bed.yaw_rad.sin_cos();
+        Checkerboard {
+            origin_m: [
+                site.bed.centre_x_m - c * hx + s * hy,
+                site.bed.centre_y_m - s * hx - c * hy,
+            ],
+            yaw_rad: site.bed.yaw_rad,
+            squares,
+            square_m,
+        }
+    }
+
+    /// The centre of square `(i, j)` in the robot frame.
+    pub fn square_centre(&self, i: u32, j: u32) -> [f64; 2] {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let (a, b) = ((i as f64 + 0.5) * self.square_m, (j as f64 + 0.5) * self.square_m);
+        [self.origin_m[0] + c * a - s * b, self.origin_m[1] + s * a + c * b]
+    }
+
+    /// The board as a thin mesh on the bed top (white squares at even i + j).
+    pub fn mesh(&self, bed_top_z_m: f64) -> Mesh {
+        let (w, h) = (
+            self.squares[0] as f64 * self.square_m,
+            self.squares[1] as f64 * self.square_m,
+        );
+        let (s, c) = self.yaw_rad.sin_cos();
+        let centre = [
+            self.origin_m[0] + c * w / 2.0 - s * h / 2.0,
+            self.origin_m[1] + s * w / 2.0 + c * h / 2.0,
+        ];
+        let pose = Isometry3::from_parts(
+            Translation3::new(centre[0], centre[1], bed_top_z_m + 0.0005),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw_rad),
+        );
+        let material = linear([235, 235, 235]).with_pattern(Pattern::Checker {
+            color2_rgb: Material::from_srgb8([15, 15, 15]).albedo_rgb,
+            square_m: self.square_m as f32,
+            x_axis: [c as f32, s as f32],
+            origin_m: [self.origin_m[0] as f32, self.origin_m[1] as f32],
+        });
+        Mesh::oriented_box(
+            &pose,
+            Vector3::new(w / 2.0, h / 2.0, 0.0005),
+            material,
+            CHECKERBOARD_OBJECT_ID,
+        )
+    }
+}
+
+pub const CHECKERBOARD_OBJECT_ID: u16 = 950;
+
 /// The marker centre in the robot frame for the arm at `joints`.
 pub fn marker_in_robot(joints: &Joints) -> Point3<f64> {
     let tool = niryo_one::kinematics::forward(joints);

@@ -122,6 +122,9 @@ struct ServeArgs {
     /// Start as the robot is after power-up (calibration needed, learning mode on) instead of ready.
     #[arg(long)]
     cold_start: bool,
+    /// Lay a 7 × 5 checkerboard of 3 cm squares on the bed (calibration cross-check).
+    #[arg(long)]
+    checkerboard: bool,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -166,7 +169,18 @@ async fn serve_main(args: ServeArgs) -> anyhow::Result<()> {
             })?;
     tracing::info!(%tcp, %modbus, realtime = args.realtime, "robot servers up (TCP 2.x, Modbus)");
     let node = pillow_protocol::node::open(&args.zenoh).await?;
-    let services = TwinServices::new(twin.clone(), robot.clone(), params, camera);
+    let site = twin.with(|s| s.site.clone());
+    let services = if args.checkerboard {
+        TwinServices::with_checkerboard(
+            twin.clone(),
+            robot.clone(),
+            params,
+            camera,
+            pillow_sim::camera::Checkerboard::centred(&site),
+        )
+    } else {
+        TwinServices::new(twin.clone(), robot.clone(), params, camera)
+    };
     tracing::info!(robot = %robot, "serving pillow/{robot}/camera/capture, sim/reset, sim/truth");
     tokio::select! {
         r = serve(node, services, args.stream_hz) => r?,

@@ -24,6 +24,8 @@ pub struct TwinServices {
     camera: Mutex<CameraTwin>,
     regions: Mutex<HashMap<u64, Regions>>,
     started: Instant,
+    /// A checkerboard lying on the bed, drawn in every capture (`--checkerboard`).
+    pub checkerboard: Option<crate::camera::Checkerboard>,
 }
 
 impl TwinServices {
@@ -33,14 +35,36 @@ impl TwinServices {
         params: PhysicsParams,
         camera: CameraTwin,
     ) -> Arc<TwinServices> {
-        Arc::new(TwinServices {
+        Arc::new(Self::build(twin, robot, params, camera, None))
+    }
+
+    /// The same services with a checkerboard lying on the bed.
+    pub fn with_checkerboard(
+        twin: Arc<Twin>,
+        robot: RobotId,
+        params: PhysicsParams,
+        camera: CameraTwin,
+        board: crate::camera::Checkerboard,
+    ) -> Arc<TwinServices> {
+        Arc::new(Self::build(twin, robot, params, camera, Some(board)))
+    }
+
+    fn build(
+        twin: Arc<Twin>,
+        robot: RobotId,
+        params: PhysicsParams,
+        camera: CameraTwin,
+        checkerboard: Option<crate::camera::Checkerboard>,
+    ) -> TwinServices {
+        TwinServices {
             twin,
             robot,
             params,
             camera: Mutex::new(camera),
             regions: Mutex::new(HashMap::new()),
             started: Instant::now(),
-        })
+            checkerboard,
+        }
     }
 
     fn camera(&self) -> std::sync::MutexGuard<'_, CameraTwin> {
@@ -49,9 +73,13 @@ impl TwinServices {
 
     /// Renders a frame of the world as it is now (after the request arrived).
     pub fn capture(&self, depth_encoding: DepthEncoding) -> RgbdFrame {
-        let meshes = self
+        let mut meshes = self
             .twin
             .with(|s| scene_meshes(&s.world, &s.site, &s.arm.joints(), s.arm.gripper_opening()));
+        if let Some(board) = &self.checkerboard {
+            let top = self.twin.with(|s| s.site.bed.top_z_m);
+            meshes.push(board.mesh(top));
+        }
         let mut camera = self.camera();
         camera.render(&meshes);
         let now_ns = self.started.elapsed().as_nanos() as u64;

@@ -32,10 +32,11 @@ pub struct PhysicsParams {
     pub cell_joint_damping: f32,
     /// How far the pillowcase can shift over the filling before it drags it, each way along
     /// the pillow's axes: the fabric's slack (paper Sec. 5.2: changes below ~1 cm often only
-    /// deformed the pillowcase). 4 mm each way reproduces that (docs/twin.md).
+    /// deformed the pillowcase). 2.5 mm each way, with the grip's give, gives the dead zone of
+    /// docs/twin.md.
     pub case_slack_m: f32,
     /// How far the pillowcase can turn over the filling before it turns it (paper: changes
-    /// below ~15° often only deformed the pillowcase); 3° each way, with the pinch's own
+    /// below ~15° often only deformed the pillowcase); 1.5° each way, with the grip's own
     /// compliance, reproduces it (docs/twin.md).
     pub case_slack_rad: f32,
     /// Friction between case and filling, as the force the case needs to slide over it: the
@@ -49,6 +50,14 @@ pub struct PhysicsParams {
     /// Force and torque a full pinch holds before the fabric slips out of the fingers.
     pub pinch_max_force_n: f32,
     pub pinch_max_torque_nm: f32,
+    /// The grip's stiffness and damping, linear and angular: how far the fabric gives in the
+    /// fingers before it holds (≈ 1.5 mm and ≈ 1° under a pillow's sliding friction).
+    pub pinch_stiffness_n_m: f32,
+    pub pinch_damping_n_s_m: f32,
+    pub pinch_stiffness_nm_rad: f32,
+    pub pinch_damping_nm_s_rad: f32,
+    /// Fabric slid this far out of the fingers is lost (the grasp slipped).
+    pub pinch_pull_out_m: f32,
     /// Opening (1 = open) below which closing fingers have met the fabric.
     pub pinch_opening: f64,
     /// Toy density: hollow plastic toys, ~300 kg/m³ effective.
@@ -73,13 +82,18 @@ impl Default for PhysicsParams {
             cell_gap_m: 0.004,
             cell_joint_hz: 200.0,
             cell_joint_damping: 1.0,
-            case_slack_m: 0.004,
-            case_slack_rad: 3f32.to_radians(),
+            case_slack_m: 0.0025,
+            case_slack_rad: 1.5f32.to_radians(),
             case_friction_n: 0.3,
             case_mass_kg: 0.02,
             pinch_reach_m: 0.02,
             pinch_max_force_n: 4.0,
             pinch_max_torque_nm: 0.12,
+            pinch_stiffness_n_m: 3000.0,
+            pinch_damping_n_s_m: 40.0,
+            pinch_stiffness_nm_rad: 15.0,
+            pinch_damping_nm_s_rad: 0.2,
+            pinch_pull_out_m: 0.02,
             pinch_opening: 0.45,
             toy_density: 300.0,
             toy_friction: 0.5,

@@ -67,8 +67,6 @@ struct Fold {
 struct Pinch {
     pillow_index: usize,
     joint: ImpulseJointHandle,
-    max_force_n: f32,
-    max_torque_nm: f32,
 }
 
 /// What happened to the grasp during a step (for logs and the twin's own tests).
@@ -447,13 +445,18 @@ impl World {
         self.phys.step();
         self.time_s += self.params.dt_s as f64;
         if let Some(pinch) = self.pinch {
-            let dt = self.params.dt_s;
+            // the fabric is lost once it has slid out of the fingers
             let slipped = match self.phys.impulse_joints.get(pinch.joint) {
                 Some(j) => {
-                    let [fx, fy, fz, tx, ty, tz] = j.impulses;
-                    let force = (fx * fx + fy * fy + fz * fz).sqrt() / dt;
-                    let torque = (tx * tx + ty * ty + tz * tz).sqrt() / dt;
-                    force > pinch.max_force_n || torque > pinch.max_torque_nm
+                    let (b1, b2) = (self.phys.bodies.get(j.body1()), self.phys.bodies.get(j.body2()));
+                    match (b1, b2) {
+                        (Some(b1), Some(b2)) => {
+                            let a1 = b1.position() * j.data.local_frame1.translation;
+                            let a2 = b2.position() * j.data.local_frame2.translation;
+                            (a1 - a2).length() > self.params.pinch_pull_out_m
+                        }
+                        _ => true,
+                    }
                 }
                 None => true,
             };
@@ -531,17 +534,43 @@ impl World {
             v3(anchor_in_case.coords),
             Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
         );
-        let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+        // A friction grip, not a weld: position motors on all six axes whose force and torque
+        // are capped at what the gathered fabric holds. Overloaded, the fabric slides in the
+        // fingers instead of the constraint storing the load; pulled out far enough, it is lost.
+        let (max_force, max_torque) = (
+            self.params.pinch_max_force_n * share,
+            self.params.pinch_max_torque_nm * share,
+        );
+        let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
             .local_frame1(frame1)
             .local_frame2(frame2)
-            .softness(SpringCoefficients::new(200.0, 1.0))
             .contacts_enabled(false);
+        for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
+            joint = joint
+                .motor_model(axis, MotorModel::ForceBased)
+                .motor_position(
+                    axis,
+                    0.0,
+                    self.params.pinch_stiffness_n_m,
+                    self.params.pinch_damping_n_s_m,
+                )
+                .motor_max_force(axis, max_force);
+        }
+        for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+            joint = joint
+                .motor_model(axis, MotorModel::ForceBased)
+                .motor_position(
+                    axis,
+                    0.0,
+                    self.params.pinch_stiffness_nm_rad,
+                    self.params.pinch_damping_nm_s_rad,
+                )
+                .motor_max_force(axis, max_torque);
+        }
         let handle = self.phys.insert_impulse_joint(self.gripper, case, joint);
         self.pinch = Some(Pinch {
             pillow_index: k,
             joint: handle,
-            max_force_n: self.params.pinch_max_force_n * share,
-            max_torque_nm: self.params.pinch_max_torque_nm * share,
         });
         arm.block_gripper_at(opening);
         GraspEvent::Pinched {

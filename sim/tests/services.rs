@@ -194,6 +194,37 @@ fn same_seed_and_commands_give_the_same_truth() {
     assert_eq!(run(), run());
 }
 
+#[test]
+fn a_checkerboard_on_the_bed_renders_its_squares_in_place() {
+    use pillow_sim::camera::Checkerboard;
+    let site = Site::paper_default();
+    let world = World::new(&site, PhysicsParams::default());
+    let board = Checkerboard::centred(&site);
+    let mut camera = CameraTwin::new(true_mount(&site, Some(1), 0.008, 1f64.to_radians()), 5);
+    let mut meshes = scene_meshes(&world, &site, &Joints([-1.4, 0.5, -1.25, 0.0, 0.0, 0.0]), 1.0);
+    meshes.push(board.mesh(site.bed.top_z_m));
+    let frame = camera.render_ideal(&meshes);
+    let w = frame.width_px as usize;
+    let (mut checked, mut right) = (0, 0);
+    for i in 0..board.squares[0] {
+        for j in 0..board.squares[1] {
+            let [x, y] = board.square_centre(i, j);
+            let Some([u, v]) = camera.model.project(&Point3::new(x, y, site.bed.top_z_m)) else {
+                continue;
+            };
+            let k = 3 * (v.round() as usize * w + u.round() as usize);
+            let grey = frame.rgb[k] as u32 + frame.rgb[k + 1] as u32 + frame.rgb[k + 2] as u32;
+            let white = (i + j) % 2 == 0;
+            checked += 1;
+            if (grey > 300) == white {
+                right += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 35);
+    assert_eq!(right, 35, "{right} of 35 squares have the expected shade");
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn capture_reset_and_truth_over_zenoh() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
