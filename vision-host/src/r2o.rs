@@ -78,8 +78,9 @@ impl OverheadGrid {
     }
 
     fn cell(&self, x_m: f64, y_m: f64) -> Option<usize> {
-        let u = (self.y_max_m - y_m) / self.resolution_m;
-        let v = (self.x_max_m - x_m) / self.resolution_m;
+        let inv = 1.0 / self.resolution_m;
+        let u = (self.y_max_m - y_m) * inv;
+        let v = (self.x_max_m - x_m) * inv;
         if u < 0.0 || v < 0.0 {
             return None;
         }
@@ -202,7 +203,8 @@ impl Splat {
     }
 }
 
-/// Splats one row range of pixels into `out`.
+/// Splats one row range of pixels into `out`. The inner loop works in f32 on grid-relative
+/// coordinates (millimetre-level rounding at most, far below a 2 mm cell).
 fn splat_rows(
     cam: &CameraPose,
     grid: &OverheadGrid,
@@ -212,27 +214,46 @@ fn splat_rows(
     out: &mut Splat,
 ) {
     let w = cam.width_px;
+    let inv = (1.0 / grid.resolution_m) as f32;
+    let scale = px.depth_scale_m as f32;
+    // grid coordinates: u' = (y_max − y) / r, v' = (x_max − x) / r
+    let (ou, ov) = (
+        ((grid.y_max_m - p.origin.y) / grid.resolution_m) as f32,
+        ((grid.x_max_m - p.origin.x) / grid.resolution_m) as f32,
+    );
+    let oz = p.origin.z as f32;
+    let (gw, gh) = (grid.width_px as f32, grid.height_px as f32);
+    let (ru, rv, rz) = ((-p.r_u.y as f32) * inv, (-p.r_u.x as f32) * inv, p.r_u.z as f32);
     for v in rows {
-        let row_dir = p.r0 + p.r_v * v as f64;
+        let row = p.r0 + p.r_v * v as f64;
+        let (bu, bv, bz) = ((-row.y as f32) * inv, (-row.x as f32) * inv, row.z as f32);
         let Some(depth_row) = px.depth.get(v * w..(v + 1) * w) else {
             continue;
         };
-        for (u, &d) in depth_row.iter().enumerate() {
+        let Some(rgb_row) = px.rgb.get(3 * v * w..3 * (v + 1) * w) else {
+            continue;
+        };
+        for (u, (&d, c)) in depth_row.iter().zip(rgb_row.chunks_exact(3)).enumerate() {
             if d == 0 {
                 continue;
             }
             out.valid += 1;
-            let dm = d as f64 * px.depth_scale_m;
-            let dir = row_dir + p.r_u * u as f64;
-            let x = p.origin.x + dir.x * dm;
-            let y = p.origin.y + dir.y * dm;
-            let z = (p.origin.z + dir.z * dm) as f32;
-            if let Some(c) = grid.cell(x, y)
-                && z > out.z[c]
+            let dm = d as f32 * scale;
+            let uf = u as f32;
+            let gu = ou + (bu + ru * uf) * dm;
+            let gv = ov + (bv + rv * uf) * dm;
+            if !(gu >= 0.0 && gv >= 0.0 && gu < gw && gv < gh) {
+                continue;
+            }
+            let cell = gv as usize * grid.width_px + gu as usize;
+            let z = oz + (bz + rz * uf) * dm;
+            if let Some(best) = out.z.get_mut(cell)
+                && z > *best
             {
-                out.z[c] = z;
-                let s = 3 * (v * w + u);
-                out.rgb[3 * c..3 * c + 3].copy_from_slice(&px.rgb[s..s + 3]);
+                *best = z;
+                if let Some(dst) = out.rgb.get_mut(3 * cell..3 * cell + 3) {
+                    dst.copy_from_slice(c);
+                }
             }
         }
     }
