@@ -37,6 +37,37 @@ pub fn joints_for_marker(p: &Point3<f64>, camera_xy: [f64; 2], seed: &Joints) ->
     })
 }
 
+/// Calibrates the twin's camera (true mount drawn from `mount_seed`) by the marker procedure
+/// and returns the calibrated `robot_from_camera` with its residual RMS.
+pub fn calibrate_twin(site: &Site, mount_seed: u64) -> (Isometry3<f64>, f64) {
+    let world = World::new(site, PhysicsParams::default());
+    let truth = true_mount(site, Some(mount_seed), 0.008, 1f64.to_radians());
+    let mut camera = CameraTwin::new(truth, 11);
+    let i = camera.model.intrinsics;
+    let k = PinholeIntrinsics {
+        fx_px: i.fx_px,
+        fy_px: i.fy_px,
+        cx_px: i.cx_px,
+        cy_px: i.cy_px,
+    };
+    let (mut pts, mut px) = (Vec::new(), Vec::new());
+    let mut seed = Joints::RESTING;
+    let eye = truth.translation.vector;
+    for p in calibration_points() {
+        let Some(q) = joints_for_marker(&p, [eye.x, eye.y], &seed) else {
+            continue;
+        };
+        seed = q;
+        let frame = camera.render(&scene_meshes(&world, site, &q, 1.0)).clone();
+        if let (Some(uv), _) = find_marker(&frame.rgb, frame.width_px as usize, frame.height_px as usize) {
+            pts.push(marker_in_robot(&q));
+            px.push(uv);
+        }
+    }
+    let c = solve(&pts, &px, &k, 2.0).unwrap();
+    (c.robot_from_camera, c.rms_px)
+}
+
 #[test]
 fn the_marker_pnp_recovers_the_true_mount() {
     let site = Site::paper_default();

@@ -45,12 +45,18 @@ pub fn grid(site: &Site) -> OverheadGrid {
 }
 
 #[test]
-fn bare_bed_heights_are_flat_within_3_mm() {
+fn bare_bed_heights_are_flat_within_3_mm_with_the_calibrated_pose() {
     let site = Site::paper_default();
     let world = World::new(&site, PhysicsParams::default());
     let (camera, f) = frame_of(&world, &site);
     let g = grid(&site);
-    let o = reproject(&pose_of(&camera), &g, &f.rgb, &f.depth_mm, 0.001, 2).unwrap();
+    // the pose from the marker calibration, not the twin's true one
+    let (calibrated, _) = crate::calibration::calibrate_twin(&site, 3);
+    let cam = CameraPose {
+        robot_from_camera: calibrated,
+        ..pose_of(&camera)
+    };
+    let o = reproject(&cam, &g, &f.rgb, &f.depth_mm, 0.001, 2).unwrap();
     let (mut sq, mut n) = (0.0f64, 0);
     for v in 0..g.height_px {
         for u in 0..g.width_px {
@@ -77,6 +83,7 @@ fn bare_bed_heights_are_flat_within_3_mm() {
             eprintln!("{}", row.join(""));
         }
     }
+    eprintln!("bare-bed height RMS {rms_mm:.2} mm over {n} cells");
     assert!(n > 50_000, "{n} bed cells seen");
     assert!(rms_mm <= 3.0, "bare-bed height RMS {rms_mm:.2} mm over {n} cells");
 }
