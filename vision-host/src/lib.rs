@@ -5,6 +5,8 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod calibration;
+pub mod dataset;
 pub mod detector;
 pub mod orientation;
 pub mod r2o;
+pub mod yolo_export;

@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod calibration;
+mod dataset;
 mod detector;
 mod orientation;
 mod r2o;
