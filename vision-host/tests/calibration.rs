@@ -7,7 +7,9 @@ use pillow_protocol::site::Site;
 use pillow_sim::camera::{CameraTwin, MARKER_IN_TOOL_M, marker_in_robot, scene_meshes, true_mount};
 use pillow_sim::params::PhysicsParams;
 use pillow_sim::world::World;
-use vision_host::calibration::{CalibrationError, PinholeIntrinsics, find_marker, load, save, solve};
+use vision_host::calibration::{
+    Calibration, CalibrationError, PinholeIntrinsics, find_marker, load, save, solve,
+};
 
 /// The calibration poses: a 3 × 3 × 2 grid of marker positions above the bed.
 pub fn calibration_points() -> Vec<Point3<f64>> {
@@ -37,9 +39,9 @@ pub fn joints_for_marker(p: &Point3<f64>, camera_xy: [f64; 2], seed: &Joints) ->
     })
 }
 
-/// Calibrates the twin's camera (true mount drawn from `mount_seed`) by the marker procedure
-/// and returns the calibrated `robot_from_camera` with its residual RMS.
-pub fn calibrate_twin(site: &Site, mount_seed: u64) -> (Isometry3<f64>, f64) {
+/// Calibrates the twin's camera (true mount drawn from `mount_seed`) by the marker procedure:
+/// the calibration and the true mount it should recover.
+pub fn calibrate_twin(site: &Site, mount_seed: u64) -> (Calibration, Isometry3<f64>) {
     let world = World::new(site, PhysicsParams::default());
     let truth = true_mount(site, Some(mount_seed), 0.008, 1f64.to_radians());
     let mut camera = CameraTwin::new(truth, 11);
@@ -64,40 +66,14 @@ pub fn calibrate_twin(site: &Site, mount_seed: u64) -> (Isometry3<f64>, f64) {
             px.push(uv);
         }
     }
-    let c = solve(&pts, &px, &k, 2.0).unwrap();
-    (c.robot_from_camera, c.rms_px)
+    assert!(pts.len() >= 15, "marker seen at {} of 18 points", pts.len());
+    (solve(&pts, &px, &k, 2.0).unwrap(), truth)
 }
 
 #[test]
 fn the_marker_pnp_recovers_the_true_mount() {
     let site = Site::paper_default();
-    let world = World::new(&site, PhysicsParams::default());
-    let truth = true_mount(&site, Some(3), 0.008, 1f64.to_radians());
-    let mut camera = CameraTwin::new(truth, 11);
-    let i = camera.model.intrinsics;
-    let k = PinholeIntrinsics {
-        fx_px: i.fx_px,
-        fy_px: i.fy_px,
-        cx_px: i.cx_px,
-        cy_px: i.cy_px,
-    };
-    let (mut pts, mut px) = (Vec::new(), Vec::new());
-    let mut seed = Joints::RESTING;
-    for p in calibration_points() {
-        let eye = truth.translation.vector;
-        let Some(q) = joints_for_marker(&p, [eye.x, eye.y], &seed) else {
-            continue;
-        };
-        seed = q;
-        let frame = camera.render(&scene_meshes(&world, &site, &q, 1.0)).clone();
-        let (found, _) = find_marker(&frame.rgb, frame.width_px as usize, frame.height_px as usize);
-        if let Some(uv) = found {
-            pts.push(marker_in_robot(&q));
-            px.push(uv);
-        }
-    }
-    assert!(pts.len() >= 15, "marker seen at {} of 18 points", pts.len());
-    let c = solve(&pts, &px, &k, 2.0).unwrap();
+    let (c, truth) = calibrate_twin(&site, 3);
     let dt = (c.robot_from_camera.translation.vector - truth.translation.vector).norm();
     let da = c
         .robot_from_camera

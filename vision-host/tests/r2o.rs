@@ -52,6 +52,7 @@ fn bare_bed_heights_are_flat_within_3_mm_with_the_calibrated_pose() {
     let g = grid(&site);
     // the pose from the marker calibration, not the twin's true one
     let (calibrated, _) = crate::calibration::calibrate_twin(&site, 3);
+    let calibrated = calibrated.robot_from_camera;
     let cam = CameraPose {
         robot_from_camera: calibrated,
         ..pose_of(&camera)
