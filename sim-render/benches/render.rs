@@ -34,8 +34,9 @@ fn fill_buffers(frame: &mut Frame) {
     frame.object_id.fill(0);
 }
 
-/// Median wall time of `runs` calls of `f`, after a few warm-up calls.
-fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
+/// Median and minimum wall time of `runs` calls of `f`, after a few warm-up calls. The minimum
+/// shows the cost without interference from other processes on a shared machine.
+fn times(runs: usize, mut f: impl FnMut()) -> (Duration, Duration) {
     for _ in 0..5 {
         f();
     }
@@ -47,7 +48,7 @@ fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
         })
         .collect();
     times.sort();
-    times[runs / 2]
+    (times[runs / 2], times[0])
 }
 
 fn main() {
@@ -107,23 +108,23 @@ fn main() {
 
     // The same, measured back to back in one loop, for the ratio table.
     let runs = 60;
-    let baseline = median_time(runs, || fill_buffers(black_box(&mut frame)));
+    let (baseline, baseline_min) = times(runs, || fill_buffers(black_box(&mut frame)));
     let rows = [
         (
             "render (sensor model)",
-            median_time(runs, || full(&mut renderer, &scene, &mut frame, 3)),
+            times(runs, || full(&mut renderer, &scene, &mut frame, 3)),
         ),
         (
             "render_ideal",
-            median_time(runs, || ideal(&mut renderer, &scene, &mut frame)),
+            times(runs, || ideal(&mut renderer, &scene, &mut frame)),
         ),
         (
             "render, 1 thread",
-            median_time(runs, || full(&mut single, &scene, &mut frame, 3)),
+            times(runs, || full(&mut single, &scene, &mut frame, 3)),
         ),
         (
             "render(), fresh buffers",
-            median_time(runs, || {
+            times(runs, || {
                 black_box(render(
                     &scene.meshes,
                     &scene.camera,
@@ -134,14 +135,20 @@ fn main() {
             }),
         ),
     ];
-    println!("\nmedian of {runs} runs; baseline (fill the three output buffers): {baseline:.2?}");
-    for (name, time) in rows {
-        let ratio = time.as_secs_f64() / baseline.as_secs_f64();
-        let budget = if time <= Duration::from_millis(15) {
-            "within"
+    println!(
+        "\n{runs} runs each; baseline (fill the three output buffers): median {baseline:.2?}, min {baseline_min:.2?}"
+    );
+    println!(
+        "{:<26} {:>9} {:>9} {:>10}  budget",
+        "", "median", "min", "median/baseline"
+    );
+    for (name, (median, min)) in rows {
+        let ratio = median.as_secs_f64() / baseline.as_secs_f64();
+        let budget = if median <= Duration::from_millis(15) {
+            "within 15 ms"
         } else {
-            "OVER"
+            "OVER 15 ms"
         };
-        println!("{name:<26} {time:>9.2?}  = {ratio:>5.1} x baseline  ({budget} the 15 ms budget)");
+        println!("{name:<26} {median:>9.2?} {min:>9.2?} {ratio:>9.1} x  {budget}");
     }
 }

@@ -1,0 +1,120 @@
+//! A Pillow Move and a Pillow Drag through the whole edge (Zenoh command → plan → Modbus) on
+//! the twin's physics, judged by the twin's ground truth with the paper's ε = (3.7 cm, 15°).
+
+use crate::host::*;
+use crate::support::*;
+use edge_controller::macros::PARK;
+use edge_controller::regions::EdgeRegions;
+use niryo_one::tool::Tool;
+use pillow_protocol::edge_to_host::CommandState;
+use pillow_protocol::geometry::{BedPose, PillowSize, Tolerance};
+use pillow_protocol::host_to_edge::{Action, PillowDrag, PillowMove, PillowRef};
+use pillow_protocol::site::Site;
+use pillow_sim::arm::{Arm, ArmConfig};
+use std::time::Duration;
+
+fn orange(pose: BedPose) -> PillowRef {
+    PillowRef {
+        id: 0,
+        pose,
+        size: PillowSize {
+            length_m: 0.20,
+            width_m: 0.13,
+            height_m: 0.065,
+        },
+    }
+}
+
+fn progress_is_in_order(states: &[CommandState]) {
+    let steps: Vec<(u16, u16)> = states
+        .iter()
+        .filter_map(|s| match s {
+            CommandState::Progress { step, of, .. } => Some((*step, *of)),
+            _ => None,
+        })
+        .collect();
+    assert!(!steps.is_empty());
+    let of = steps[0].1;
+    assert_eq!(steps, (1..=of).map(|k| (k, of)).collect::<Vec<_>>());
+    assert_eq!(states.first(), Some(&CommandState::Accepted));
+    assert_eq!(states.last(), Some(&CommandState::Done));
+}
+
+async fn run(start: BedPose, action: impl FnOnce(BedPose) -> Action, target: BedPose) {
+    let r = robot_with(false, Arm::ready(ArmConfig::default(), PARK), &[start]).await;
+    let truth = r.truth()[0].pose;
+    assert!(truth.distance_m(&start) < 0.005);
+    let edge = edge(&r, 1000).await;
+    let mut h = Host::join(&edge, "host", Token::Named).await;
+    h.claim().await;
+    let (beats, _) = h.heartbeat(Duration::from_millis(50));
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    // the host's estimate is the true pose, as a perfect camera would give
+    let seq = h.send(action(truth)).await;
+    let state = h.outcome(seq, 120).await;
+    assert_eq!(state, CommandState::Done, "{:?}", h.states(seq));
+    progress_is_in_order(&h.states(seq));
+    // let the pillow settle, then judge it
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    r.twin.advance(1.0);
+    let end = r.truth()[0].pose;
+    let (d, a) = (end.distance_m(&target), end.angle_error_rad(&target).to_degrees());
+    eprintln!("start {start:?} target {target:?} end {end:?}: {d:.4} m, {a:.2}°");
+    assert!(
+        Tolerance::default().accepts(&end, &target),
+        "ended {end:?}: {d:.3} m and {a:.1}° from the target"
+    );
+    assert!(end.distance_m(&start) > 0.09, "the pillow hardly moved");
+    assert!(
+        r.joints().max_abs_difference_rad(&PARK) < 0.002,
+        "the macro ends parked"
+    );
+    beats.abort();
+    edge.handle.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn pillow_move_on_the_twin_lands_within_epsilon() {
+    let _serial = serial();
+    // 14 cm and 34° (0.6 rad)
+    let start = BedPose::new(0.30, -0.06, 0.3);
+    let target = BedPose::new(0.28, 0.08, -0.3);
+    run(
+        start,
+        |truth| {
+            Action::PillowMove(PillowMove {
+                pillow: orange(truth),
+                target,
+                grasp_offset_m: [0.0, 0.0],
+                via: None,
+                speed_percent: 50,
+            })
+        },
+        target,
+    )
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn pillow_drag_on_the_twin_lands_within_epsilon() {
+    let _serial = serial();
+    // a pillow in R_A beyond R_P, on the robot's axis, pulled 14 cm into R_P
+    let site = Site::paper_default();
+    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.02).unwrap();
+    let start = BedPose::new(0.49, 0.0, std::f64::consts::FRAC_PI_2);
+    assert!(regions.in_accessible(0.49, 0.0) && !regions.in_placeable(0.49, 0.0));
+    let target = BedPose::new(0.35, 0.0, std::f64::consts::FRAC_PI_2);
+    assert!(regions.in_placeable(0.35, 0.0));
+    run(
+        start,
+        |truth| {
+            Action::PillowDrag(PillowDrag {
+                pillow: orange(truth),
+                target,
+                speed_percent: 40,
+            })
+        },
+        target,
+    )
+    .await;
+}
