@@ -7,6 +7,7 @@
 pub mod calibration;
 pub mod dataset;
 pub mod detector;
+pub mod frames;
 pub mod orientation;
 pub mod r2o;
 pub mod yolo_export;

@@ -4,5 +4,6 @@
 mod calibration;
 mod dataset;
 mod detector;
+mod frames;
 mod orientation;
 mod r2o;
