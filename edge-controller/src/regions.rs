@@ -19,18 +19,6 @@ pub struct EdgeRegions {
     pub grids: Regions,
 }
 
-/// The bed of a site file as the robot model describes it.
-pub fn bed_geometry(bed: &Bed) -> BedGeometry {
-    BedGeometry {
-        width_m: bed.width_m,
-        length_m: bed.length_m,
-        centre_x_m: bed.centre_x_m,
-        centre_y_m: bed.centre_y_m,
-        yaw_rad: bed.yaw_rad,
-        top_z_m: bed.top_z_m,
-    }
-}
-
 impl EdgeRegions {
     /// Computes the regions for `bed`, `tool` and pillows `pillow_height_m` high, on a grid of
     /// about `resolution_m` (the paper's other parameters: `RegionParams::paper_default`).
@@ -47,7 +35,7 @@ impl EdgeRegions {
             resolution_m,
             ..RegionParams::paper_default()
         };
-        let grids = compute_regions(&bed_geometry(bed), &params)?;
+        let grids = compute_regions(&BedGeometry::from(bed), &params)?;
         Ok(EdgeRegions { params, grids })
     }
 

@@ -56,6 +56,20 @@ pub struct BedGeometry {
     pub top_z_m: f64,
 }
 
+impl From<&pillow_protocol::site::Bed> for BedGeometry {
+    /// The bed of a site file (`deploy/site.toml`), as the regions need it.
+    fn from(bed: &pillow_protocol::site::Bed) -> BedGeometry {
+        BedGeometry {
+            width_m: bed.width_m,
+            length_m: bed.length_m,
+            centre_x_m: bed.centre_x_m,
+            centre_y_m: bed.centre_y_m,
+            yaw_rad: bed.yaw_rad,
+            top_z_m: bed.top_z_m,
+        }
+    }
+}
+
 impl BedGeometry {
     /// A point of the robot frame in bed coordinates (origin at the bed's centre).
     pub fn bed_from_robot(&self, point_in_robot_m: [f64; 2]) -> [f64; 2] {

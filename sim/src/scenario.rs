@@ -41,24 +41,14 @@ pub struct Layout {
     pub kinds: Vec<PillowKind>,
 }
 
-pub fn bed_geometry(bed: &Bed) -> BedGeometry {
-    BedGeometry {
-        width_m: bed.width_m,
-        length_m: bed.length_m,
-        centre_x_m: bed.centre_x_m,
-        centre_y_m: bed.centre_y_m,
-        yaw_rad: bed.yaw_rad,
-        top_z_m: bed.top_z_m,
-    }
-}
-
 /// The regions for a pillow height on this site (the same computation the edge announces).
 pub fn regions_for(site: &Site, pillow_height_m: f64) -> Result<Regions, ScenarioError> {
     let params = RegionParams {
         pillow_height_m,
         ..RegionParams::paper_default()
     };
-    compute_regions(&bed_geometry(&site.bed), &params).map_err(|e| err("kinds.size.height_m", e.to_string()))
+    compute_regions(&BedGeometry::from(&site.bed), &params)
+        .map_err(|e| err("kinds.size.height_m", e.to_string()))
 }
 
 /// Corners of a pillow footprint.
@@ -133,7 +123,7 @@ fn sample(
     kind: &PillowKind,
     taken: &[(BedPose, PillowKind)],
 ) -> Option<BedPose> {
-    let corners = bed_geometry(bed).corners_in_robot();
+    let corners = BedGeometry::from(bed).corners_in_robot();
     let (xs, ys): (Vec<f64>, Vec<f64>) = corners.iter().map(|c| (c[0], c[1])).unzip();
     let (x0, x1) = (
         xs.iter().copied().fold(f64::MAX, f64::min),
