@@ -64,7 +64,7 @@ impl ModbusState {
         let range = Self::read_range(addr, count)?;
         let (executing, result) = self
             .twin
-            .with(|s| (s.arm.modbus_executing(), s.arm.modbus_last_result()));
+            .with(|s| (s.arm.modbus_executing() || s.settling(), s.arm.modbus_last_result()));
         let table = self.holding();
         Ok(range
             .map(|a| match a as u16 {

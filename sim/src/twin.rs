@@ -23,6 +23,9 @@ pub struct TwinState {
     pub site: Site,
     /// Outcomes of finished commands not yet collected by a waiter.
     finished: HashMap<u64, Outcome>,
+    /// Fast clock only: commands that ended while the world still moves, published once it
+    /// rests (or the settling budget runs out), with the simulated seconds of budget left.
+    settling: Option<(Vec<Finished>, f64)>,
     pub sim_time_s: f64,
 }
 
@@ -33,22 +36,50 @@ impl TwinState {
             world,
             site,
             finished: HashMap::new(),
+            settling: None,
             sim_time_s: 0.0,
         }
     }
 
     fn busy(&self) -> bool {
-        self.arm.is_busy() || !self.world.is_at_rest()
+        self.arm.is_busy() || !self.world.is_at_rest() || self.settling.is_some()
     }
 
-    /// Steps the world (the arm idle) until everything is at rest, at most `max_s`.
-    fn settle_world(&mut self, max_s: f64) {
+    /// Fast clock: a finished command whose outcome waits for the world to rest. The Modbus
+    /// server reports the command as still executing meanwhile, as the TCP server's answer
+    /// waits for it, so the next command always starts from a rested world.
+    pub fn settling(&self) -> bool {
+        self.settling.is_some()
+    }
+
+    /// Steps the world (the arm idle) for at most `steps` steps of the settling budget; true
+    /// once the world rests, the budget is spent or a new command started.
+    fn settle_world(&mut self, steps: usize) -> bool {
         let dt = self.world.params().dt_s as f64;
-        let mut t = 0.0;
-        while t < max_s && !self.arm.is_busy() && !self.world.is_at_rest() {
+        let Some((_, left_s)) = self.settling.as_mut() else {
+            return true;
+        };
+        for _ in 0..steps {
+            if *left_s <= 0.0 || self.arm.is_busy() || self.world.is_at_rest() {
+                return true;
+            }
             self.world.step(&mut self.arm);
             self.sim_time_s += dt;
-            t += dt;
+            *left_s -= dt;
+        }
+        *left_s <= 0.0 || self.arm.is_busy() || self.world.is_at_rest()
+    }
+
+    /// Makes the outcomes held back by settling collectable; true if there were any.
+    fn publish_settled(&mut self) -> bool {
+        match self.settling.take() {
+            Some((done, _)) => {
+                for f in done {
+                    self.finished.insert(f.id, f.outcome);
+                }
+                true
+            }
+            None => false,
         }
     }
 
@@ -64,6 +95,8 @@ impl TwinState {
 
 /// Longest settling after a command in fast-clock mode.
 const SETTLE_AFTER_COMMAND_S: f64 = 3.0;
+/// Fast clock: physics steps per hold of the lock (the servers wait at most this long).
+const STEPS_PER_LOCK: usize = 12;
 
 pub struct Twin {
     state: Mutex<TwinState>,
@@ -124,14 +157,23 @@ impl Twin {
         self.wake.notify_all();
     }
 
-    /// Steps for `sim_s` of simulated time regardless of activity (tests, settling).
+    /// Steps for `sim_s` of simulated time regardless of activity (tests, settling). The lock
+    /// is released between batches of steps so that the servers keep answering.
     pub fn advance(&self, sim_s: f64) {
-        let mut state = self.lock();
-        let dt = state.world.params().dt_s as f64;
-        let steps = (sim_s / dt).round() as usize;
-        for _ in 0..steps {
-            if let Some(f) = state.step() {
-                state.finished.insert(f.id, f.outcome);
+        let dt = self.lock().world.params().dt_s as f64;
+        let mut steps = (sim_s / dt).round() as usize;
+        while steps > 0 {
+            let mut state = self.lock();
+            let mut any = state.publish_settled();
+            for _ in 0..steps.min(STEPS_PER_LOCK) {
+                if let Some(f) = state.step() {
+                    state.finished.insert(f.id, f.outcome);
+                    any = true;
+                }
+            }
+            steps = steps.saturating_sub(STEPS_PER_LOCK);
+            drop(state);
+            if any {
                 self.generation.send_modify(|g| *g += 1);
             }
         }
@@ -154,19 +196,33 @@ impl Twin {
                 continue;
             }
             let (wall0, sim0) = *anchor.get_or_insert((Instant::now(), state.sim_time_s));
-            let batch = if self.realtime { 1 } else { 12 };
             let mut any = false;
-            for _ in 0..batch {
-                if let Some(f) = state.step() {
-                    state.finished.insert(f.id, f.outcome);
-                    any = true;
-                }
-            }
-            if any && !self.realtime {
+            if state.settling.is_some() {
                 // Fast clock: let the world come to rest before anyone hears that the command
                 // ended, so the next command starts from a state that does not depend on
-                // wall-clock timing (same seed and commands → same truth).
-                state.settle_world(SETTLE_AFTER_COMMAND_S);
+                // wall-clock timing (same seed and commands → same truth). In batches, so that
+                // register reads are answered meanwhile.
+                if state.settle_world(STEPS_PER_LOCK) {
+                    any = state.publish_settled();
+                }
+            } else {
+                let batch = if self.realtime { 1 } else { STEPS_PER_LOCK };
+                let mut ended = Vec::new();
+                for _ in 0..batch {
+                    if let Some(f) = state.step() {
+                        ended.push(f);
+                    }
+                }
+                if !ended.is_empty() {
+                    if self.realtime {
+                        for f in ended {
+                            state.finished.insert(f.id, f.outcome);
+                        }
+                        any = true;
+                    } else {
+                        state.settling = Some((ended, SETTLE_AFTER_COMMAND_S));
+                    }
+                }
             }
             let sim_elapsed_s = state.sim_time_s - sim0;
             drop(state);
