@@ -28,9 +28,7 @@ use crate::driver::GripperAction;
 use crate::regions::EdgeRegions;
 use crate::safety::{SafetyParams, check_segment};
 use nalgebra::{Point3, Rotation3, Vector3};
-use niryo_one::kinematics::{
-    JointLimits, Joints, forward, ik_grasp, ik_top_down, side_rotation, top_down_rotation,
-};
+use niryo_one::kinematics::{JointLimits, Joints, forward, ik_grasp, side_rotation, top_down_rotation};
 use niryo_one::tool::Tool;
 use pillow_protocol::edge_to_host::RejectReason;
 use pillow_protocol::geometry::{BedPose, half_turn_difference_rad};
@@ -613,10 +611,29 @@ fn plan_pillow_drag(d: &PillowDrag, current: Joints, ws: &Workspace) -> Result<P
 fn plan_point_move(p: &PointMove, current: Joints, ws: &Workspace) -> Result<Plan, RejectReason> {
     let m = &p.marker_in_robot;
     let point = Point3::new(m.x_m, m.y_m, m.z_m);
-    let yaw = m.y_m.atan2(m.x_m) + FRAC_PI_2;
     let mut b = Builder::new(ws, current);
     b.lift_if_below(ws.safety.bed_clearance_m)?;
-    let q = ik_top_down(&point, yaw, ws.tool, &b.last).map_err(|e| kinematics("marker point", &point, e))?;
+    // Gripper pointing down with the marker (on the tool's +z side) turned towards the robot
+    // base, where the over-the-shoulder camera is, or as near to that as the wrist allows; the
+    // marker itself, not the grasp point, goes to the point.
+    let facing = (-m.x_m).atan2(m.y_m);
+    let marker = Vector3::from(niryo_one::tool::CALIBRATION_MARKER_IN_TOOL_M);
+    let q = (0..12)
+        .flat_map(|k| [k, -k])
+        .find_map(|k| {
+            let r = top_down_rotation(facing + k as f64 * 15f64.to_radians());
+            let tool = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::from(point.coords - r * marker),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+            );
+            niryo_one::kinematics::ik_pose(&tool, &b.last).ok()
+        })
+        .ok_or_else(|| {
+            RejectReason::Kinematics(format!(
+                "no joint solution puts the marker at ({:.3}, {:.3}, {:.3}) m",
+                m.x_m, m.y_m, m.z_m
+            ))
+        })?;
     b.transit("move the marker to the point", q)?;
     Ok(b.finish(p.speed_percent))
 }

@@ -4,8 +4,19 @@
 //! Kept apart from the protocol modules because all three ([`crate::kinematics`],
 //! [`crate::tcp`], [`crate::modbus`]) name tools and must agree on them.
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
+
+/// The calibration marker's centre in the tool_link frame: a 16 mm square on the back of the
+/// gripper, facing up when the gripper points down. The vision host's PnP calibration reads
+/// the arm's joints and puts the marker here; the twin draws it here.
+pub const CALIBRATION_MARKER_IN_TOOL_M: [f64; 3] = [0.045, 0.0, 0.028];
+
+/// The calibration marker's centre in the robot frame for the arm at `joints`.
+pub fn calibration_marker_in_robot(joints: &crate::kinematics::Joints) -> Point3<f64> {
+    let [x, y, z] = CALIBRATION_MARKER_IN_TOOL_M;
+    crate::kinematics::forward(joints) * Point3::new(x, y, z)
+}
 
 /// A tool the 2.x software knows.
 ///

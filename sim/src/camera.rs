@@ -25,7 +25,7 @@ pub const ARM_OBJECT_ID: u16 = 800;
 pub const MARKER_OBJECT_ID: u16 = 900;
 /// The marker's centre in the tool_link frame (on the back of the gripper, facing up when the
 /// gripper points down), and its half size.
-pub const MARKER_IN_TOOL_M: [f64; 3] = [0.045, 0.0, 0.028];
+pub const MARKER_IN_TOOL_M: [f64; 3] = niryo_one::tool::CALIBRATION_MARKER_IN_TOOL_M;
 pub const MARKER_HALF_M: f64 = 0.008;
 
 pub fn iso_from_pose3(p: &Pose3) -> Isometry3<f64> {
@@ -241,8 +241,7 @@ pub const CHECKERBOARD_OBJECT_ID: u16 = 950;
 
 /// The marker centre in the robot frame for the arm at `joints`.
 pub fn marker_in_robot(joints: &Joints) -> Point3<f64> {
-    let tool = niryo_one::kinematics::forward(joints);
-    tool * Point3::new(MARKER_IN_TOOL_M[0], MARKER_IN_TOOL_M[1], MARKER_IN_TOOL_M[2])
+    niryo_one::tool::calibration_marker_in_robot(joints)
 }
 
 /// The camera twin: its true pose, lighting, sensor model and scratch buffers.

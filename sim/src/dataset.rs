@@ -50,6 +50,12 @@ pub struct DatasetArgs {
     /// The site file.
     #[arg(long, default_value = "deploy/site.toml")]
     pub site: PathBuf,
+    /// One fixed camera for every scene: its mount error drawn from this seed, as
+    /// `pillow-sim serve --camera-error-seed` does, so that a calibration of the served twin
+    /// applies to the whole dataset (test sets judged with the calibrated pose). Without it each
+    /// scene draws its own mount error from its seed.
+    #[arg(long)]
+    pub camera_error_seed: Option<u64>,
 }
 
 #[derive(Serialize)]
@@ -209,7 +215,12 @@ pub fn write_scene(
         rng.gen_range(-1.5..-0.3),
         0.0,
     ]);
-    let mut mount = true_mount(site, Some(seed), 0.008, 1f64.to_radians());
+    let mut mount = true_mount(
+        site,
+        Some(args.camera_error_seed.unwrap_or(seed)),
+        0.008,
+        1f64.to_radians(),
+    );
     if args.viewpoint_jitter > 0.0 {
         let j = args.viewpoint_jitter;
         let shift = Vector3::new(rng.gen_range(-j..j), rng.gen_range(-j..j), rng.gen_range(-j..j));
@@ -343,6 +354,7 @@ pub fn write_dataset(args: &DatasetArgs) -> anyhow::Result<()> {
         "clutter_max": args.clutter_max,
         "varied": args.varied,
         "viewpoint_jitter_m": args.viewpoint_jitter,
+        "camera_error_seed": args.camera_error_seed,
         "pillows": pillows,
     });
     std::fs::write(

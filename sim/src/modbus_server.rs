@@ -62,9 +62,12 @@ impl ModbusState {
 
     fn read_holding(&self, addr: u16, count: u16) -> Result<Vec<u16>, ExceptionCode> {
         let range = Self::read_range(addr, count)?;
-        let (executing, result) = self
-            .twin
-            .with(|s| (s.arm.modbus_executing() || s.settling(), s.arm.modbus_last_result()));
+        let (executing, result) = self.twin.with(|s| {
+            (
+                s.arm.modbus_executing() || s.settling(),
+                s.arm.modbus_last_result(),
+            )
+        });
         let table = self.holding();
         Ok(range
             .map(|a| match a as u16 {

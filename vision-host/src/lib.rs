@@ -4,10 +4,17 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+pub mod assign;
+pub mod calibrate;
 pub mod calibration;
 pub mod dataset;
 pub mod detector;
+pub mod edge_link;
+pub mod eval;
 pub mod frames;
 pub mod orientation;
+pub mod pipeline;
+pub mod placement;
 pub mod r2o;
+pub mod serve;
 pub mod yolo_export;

@@ -1,10 +1,33 @@
 //! Training data for the detector: the twin's dataset turned into R2O images with YOLO (Darknet)
 //! labels, so training sees exactly what inference sees. Writes only under the output folder.
 
-use crate::dataset::{Scene, read_scene, scene_dirs};
+use crate::dataset::{PillowLabel, Scene, read_scene, scene_dirs};
+use crate::orientation::BoxPx;
 use crate::r2o::{CameraPose, OverheadGrid, reproject};
 use anyhow::Context;
 use std::path::Path;
+
+/// A pillow's ground-truth box in the overhead image: the axis-aligned box of its footprint,
+/// clipped to the image, in pixel-edge coordinates (pixel i spans [i, i + 1]) like the
+/// detector's boxes. None when nothing of it lies on the image.
+pub fn gt_box(p: &PillowLabel, grid: &OverheadGrid) -> Option<BoxPx> {
+    let (w, h) = (grid.width_px as f64, grid.height_px as f64);
+    let px: Vec<[f64; 2]> = p
+        .footprint_in_robot_m
+        .iter()
+        .map(|c| grid.pixel_from_robot(c[0], c[1]))
+        .collect();
+    let u0 = px.iter().map(|q| q[0]).fold(f64::MAX, f64::min).max(-0.5) + 0.5;
+    let u1 = px.iter().map(|q| q[0]).fold(f64::MIN, f64::max).min(w - 0.5) + 0.5;
+    let v0 = px.iter().map(|q| q[1]).fold(f64::MAX, f64::min).max(-0.5) + 0.5;
+    let v1 = px.iter().map(|q| q[1]).fold(f64::MIN, f64::max).min(h - 0.5) + 0.5;
+    (u1 > u0 && v1 > v0).then(|| BoxPx {
+        cx: (u0 + u1) / 2.0,
+        cy: (v0 + v1) / 2.0,
+        w: u1 - u0,
+        h: v1 - v0,
+    })
+}
 
 /// One label line: class 0 (`pillow`), centre and size normalised to the image.
 pub fn label_lines(scene: &Scene, grid: &OverheadGrid, min_visible: f64) -> Vec<String> {
@@ -13,26 +36,8 @@ pub fn label_lines(scene: &Scene, grid: &OverheadGrid, min_visible: f64) -> Vec<
         .pillows
         .iter()
         .filter(|p| p.visible_fraction >= min_visible)
-        .filter_map(|p| {
-            let px: Vec<[f64; 2]> = p
-                .footprint_in_robot_m
-                .iter()
-                .map(|c| grid.pixel_from_robot(c[0], c[1]))
-                .collect();
-            let u0 = px.iter().map(|q| q[0]).fold(f64::MAX, f64::min).max(-0.5) + 0.5;
-            let u1 = px.iter().map(|q| q[0]).fold(f64::MIN, f64::max).min(w - 0.5) + 0.5;
-            let v0 = px.iter().map(|q| q[1]).fold(f64::MAX, f64::min).max(-0.5) + 0.5;
-            let v1 = px.iter().map(|q| q[1]).fold(f64::MIN, f64::max).min(h - 0.5) + 0.5;
-            (u1 > u0 && v1 > v0).then(|| {
-                format!(
-                    "0 {:.6} {:.6} {:.6} {:.6}",
-                    (u0 + u1) / 2.0 / w,
-                    (v0 + v1) / 2.0 / h,
-                    (u1 - u0) / w,
-                    (v1 - v0) / h
-                )
-            })
-        })
+        .filter_map(|p| gt_box(p, grid))
+        .map(|b| format!("0 {:.6} {:.6} {:.6} {:.6}", b.cx / w, b.cy / h, b.w / w, b.h / h))
         .collect()
 }
 

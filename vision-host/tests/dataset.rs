@@ -18,6 +18,7 @@ fn twin_scenes_read_back_and_export_to_yolo_labels() {
         clutter_max: false,
         varied: false,
         viewpoint_jitter: 0.0,
+        camera_error_seed: None,
         site: "deploy/site.toml".into(),
     };
     for seed in [40u64, 41] {

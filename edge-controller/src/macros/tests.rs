@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::safety::{check_action, check_plan, check_segment};
+use niryo_one::kinematics::ik_top_down;
 use pillow_protocol::geometry::{PillowSize, PointInRobot3, wrap_half_turn_rad};
 use pillow_protocol::host_to_edge::PillowRef;
 use pillow_protocol::site::Site;
@@ -303,8 +304,15 @@ fn point_move_and_park_and_recovery() {
     check_action(&action, ws).unwrap();
     let plan_p = plan(&action, PARK, ws).unwrap();
     check_plan(&plan_p, ws).unwrap();
-    let p = ws.grasp_point(&plan_p.end());
-    assert!((p - Point3::new(0.30, -0.10, 0.05)).norm() < 1e-6);
+    // the marker (not the grasp point) is at the point, its face (tool +z) within 60° of the
+    // direction to the base (as near as the wrist allows)
+    let p = niryo_one::tool::calibration_marker_in_robot(&plan_p.end());
+    assert!((p - Point3::new(0.30, -0.10, 0.05)).norm() < 1e-6, "{p:?}");
+    let z = niryo_one::kinematics::forward(&plan_p.end()).rotation * nalgebra::Vector3::z();
+    assert!(
+        z.x * -0.30 + z.y * 0.10 > 0.5 * 0.30f64.hypot(0.10),
+        "marker faces {z:?}"
+    );
     // park from there, and from far away
     let park = plan(&Action::Park, plan_p.end(), ws).unwrap();
     check_plan(&park, ws).unwrap();

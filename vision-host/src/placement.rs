@@ -1,0 +1,541 @@
+//! The placement loop (paper Sec. 3.3-3.4): with the arm parked, a fresh frame → DOE → the same
+//! ids for the same pillows from one iteration to the next → assignment of pillows to goals →
+//! which pillows are placed (within ε on the estimates) → the next pillow → Pillow Move when its
+//! centre is in R_P, Pillow Drag when it is in R_A only, unreachable otherwise → the command,
+//! followed to its end → again. Bounded by actions per pillow and per task.
+//!
+//! The decisions ([`decide`]) are a pure function of the estimates, the goals and the regions,
+//! tested on their own; [`run_task`] adds the robot and the camera.
+
+use crate::assign::{CostWeights, brute_force, cost_matrix, hungarian};
+use crate::edge_link::{EdgeLink, LinkError};
+use crate::frames::capture;
+use crate::orientation::PillowFit;
+use crate::pipeline::{Perceived, Perception};
+use pillow_protocol::edge_to_host::{CommandState, Regions};
+use pillow_protocol::geometry::{BedPose, PillowSize, Tolerance};
+use pillow_protocol::host_to_edge::{Action, PillowDrag, PillowMove, PillowRef};
+use pillow_protocol::operator::{
+    PillowOutcome, PillowProgress, Strategy, TaskProgress, TaskRequest, TaskState,
+};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// One pillow as the host sees it in this iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub id: u32,
+    pub pose: BedPose,
+    pub size: PillowSize,
+    pub confidence: f32,
+}
+
+/// Keeps a pillow's id from one iteration to the next: each new estimate takes the id of the
+/// nearest previous pillow within `gate_m` (each id at most once), else a new id.
+#[derive(Debug, Clone, Default)]
+pub struct Tracker {
+    last: Vec<(u32, BedPose)>,
+    next_id: u32,
+    pub gate_m: f64,
+}
+
+impl Tracker {
+    pub fn new(gate_m: f64) -> Tracker {
+        Tracker {
+            last: Vec::new(),
+            next_id: 0,
+            gate_m,
+        }
+    }
+
+    /// Ids for `poses`, in order.
+    pub fn update(&mut self, poses: &[BedPose]) -> Vec<u32> {
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (i, p) in poses.iter().enumerate() {
+            for (j, (_, q)) in self.last.iter().enumerate() {
+                let d = p.distance_m(q);
+                if d <= self.gate_m {
+                    pairs.push((d, i, j));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut ids: Vec<Option<u32>> = vec![None; poses.len()];
+        let mut taken = vec![false; self.last.len()];
+        for (_, i, j) in pairs {
+            if ids[i].is_none() && !taken[j] {
+                ids[i] = Some(self.last[j].0);
+                taken[j] = true;
+            }
+        }
+        let ids: Vec<u32> = ids
+            .into_iter()
+            .map(|id| {
+                id.unwrap_or_else(|| {
+                    let id = self.next_id;
+                    self.next_id += 1;
+                    id
+                })
+            })
+            .collect();
+        self.last = ids.iter().copied().zip(poses.iter().copied()).collect();
+        ids
+    }
+}
+
+/// What to do next.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decision {
+    /// Every goal has a pillow within ε (or every pillow is placed).
+    Finished,
+    Act {
+        pillow: u32,
+        goal: usize,
+        action: Action,
+    },
+    /// Nothing left that could be done: these pillows stay where they are.
+    Stuck,
+}
+
+/// The per-task tuning of the decisions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Policy {
+    pub strategy: Strategy,
+    pub tolerance: Tolerance,
+    pub speed_percent: u8,
+    /// Default strategy: residuals below these use the overshoot-and-return fine move.
+    pub fine_position_m: f64,
+    pub fine_angle_rad: f64,
+    pub overshoot_m: f64,
+    pub overshoot_rad: f64,
+    /// A drag's target lies this far inside R_P along the pull.
+    pub drag_margin_m: f64,
+}
+
+impl Policy {
+    pub fn new(strategy: Strategy, tolerance: Tolerance) -> Policy {
+        Policy {
+            strategy,
+            tolerance,
+            speed_percent: 40,
+            fine_position_m: 0.03,
+            fine_angle_rad: 20f64.to_radians(),
+            overshoot_m: 0.03,
+            overshoot_rad: 12f64.to_radians(),
+            drag_margin_m: 0.04,
+        }
+    }
+}
+
+/// How the pillows are assigned to goals: `goal_of[i]` for `estimates[i]` (None: no goal).
+pub fn assign_goals(
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    regions: &Regions,
+    strategy: Strategy,
+) -> Vec<Option<usize>> {
+    if estimates.is_empty() || goals.is_empty() {
+        return vec![None; estimates.len()];
+    }
+    let poses: Vec<BedPose> = estimates.iter().map(|e| e.pose).collect();
+    let movable: Vec<bool> = poses
+        .iter()
+        .map(|p| regions.in_accessible(p.x_m, p.y_m))
+        .collect();
+    let w = CostWeights::default();
+    let solve = |c: &[Vec<f64>]| match strategy {
+        Strategy::Paper => brute_force(c).or_else(|_| hungarian(c)),
+        Strategy::Default => hungarian(c),
+    };
+    if poses.len() <= goals.len() {
+        let c = cost_matrix(&poses, goals, &movable, &w);
+        match solve(&c) {
+            Ok(a) => a.goal_of.into_iter().map(Some).collect(),
+            Err(_) => vec![None; estimates.len()],
+        }
+    } else {
+        // more pillows than goals: choose a pillow for each goal
+        let c = cost_matrix(&poses, goals, &movable, &w);
+        let t: Vec<Vec<f64>> = (0..goals.len())
+            .map(|g| c.iter().map(|row| row[g]).collect())
+            .collect();
+        let mut out = vec![None; estimates.len()];
+        if let Ok(a) = solve(&t) {
+            for (g, p) in a.goal_of.into_iter().enumerate() {
+                out[p] = Some(g);
+            }
+        }
+        out
+    }
+}
+
+/// The point where a drag towards the robot base should leave the pillow's centre: on the
+/// line from the base through the pillow, `margin_m` inside R_P.
+pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<BedPose> {
+    let r0 = pose.x_m.hypot(pose.y_m);
+    let (ux, uy) = (pose.x_m / r0, pose.y_m / r0);
+    let mut r = r0;
+    while r > 0.05 {
+        if regions.in_placeable(ux * r, uy * r) {
+            let t = r - margin_m;
+            return regions
+                .in_placeable(ux * t, uy * t)
+                .then(|| BedPose::new(ux * t, uy * t, pose.theta_rad));
+        }
+        r -= 0.005;
+    }
+    None
+}
+
+/// The goal a pillow is meant for is blocked while another pillow lies on it.
+fn blocked(goal: &BedPose, mover: u32, estimates: &[Estimate]) -> bool {
+    estimates
+        .iter()
+        .any(|e| e.id != mover && e.pose.distance_m(goal) < 0.5 * e.size.width_m.max(0.08) + 0.05)
+}
+
+/// Decides the next action. `given_up` pillows are not acted on again.
+pub fn decide(
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    regions: &Regions,
+    policy: &Policy,
+    given_up: &[u32],
+) -> (Decision, Vec<Option<usize>>) {
+    let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
+    let placed =
+        |i: usize| goal_of[i].is_some_and(|g| policy.tolerance.accepts(&estimates[i].pose, &goals[g]));
+    let covered = goals
+        .iter()
+        .enumerate()
+        .filter(|(g, _)| (0..estimates.len()).any(|i| goal_of[i] == Some(*g) && placed(i)))
+        .count();
+    if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
+        return (Decision::Finished, goal_of);
+    }
+    // candidates: assigned, not placed, not given up; unblocked goals first, then by id
+    let mut order: Vec<usize> = (0..estimates.len())
+        .filter(|&i| goal_of[i].is_some() && !placed(i) && !given_up.contains(&estimates[i].id))
+        .collect();
+    order.sort_by_key(|&i| {
+        let g = goal_of[i].unwrap_or(0);
+        (blocked(&goals[g], estimates[i].id, estimates), estimates[i].id)
+    });
+    for i in order {
+        let (e, g) = (&estimates[i], goal_of[i].unwrap_or(0));
+        let pillow = PillowRef {
+            id: e.id,
+            pose: e.pose,
+            size: e.size,
+        };
+        let action = if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+            Action::PillowMove(pillow_move(pillow, goals[g], policy))
+        } else if regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+            match drag_target(&e.pose, regions, policy.drag_margin_m) {
+                Some(target) => Action::PillowDrag(PillowDrag {
+                    pillow,
+                    target,
+                    speed_percent: policy.speed_percent,
+                }),
+                None => continue,
+            }
+        } else {
+            continue; // unreachable: reported by the caller
+        };
+        return (
+            Decision::Act {
+                pillow: e.id,
+                goal: g,
+                action,
+            },
+            goal_of,
+        );
+    }
+    (Decision::Stuck, goal_of)
+}
+
+/// A Pillow Move to `goal`. The default strategy's fine move: when the residual is inside the
+/// deformation dead zone (the pillowcase's slack absorbs a small slide, paper Sec. 5.2), the
+/// grasp first passes a point beyond the goal (and an angle beyond it), then returns, so the
+/// slack is taken up in the direction of the final leg.
+pub fn pillow_move(pillow: PillowRef, goal: BedPose, policy: &Policy) -> PillowMove {
+    let d = pillow.pose.distance_m(&goal);
+    let dtheta = pillow_protocol::geometry::half_turn_difference_rad(pillow.pose.theta_rad, goal.theta_rad);
+    let fine = policy.strategy == Strategy::Default
+        && d < policy.fine_position_m
+        && dtheta.abs() < policy.fine_angle_rad;
+    let via = fine.then(|| {
+        let (ux, uy) = if d > 1e-4 {
+            ((goal.x_m - pillow.pose.x_m) / d, (goal.y_m - pillow.pose.y_m) / d)
+        } else {
+            (0.0, 0.0)
+        };
+        let turn = if dtheta.abs() > 1f64.to_radians() {
+            policy.overshoot_rad * dtheta.signum()
+        } else {
+            0.0
+        };
+        BedPose::new(
+            goal.x_m + ux * policy.overshoot_m,
+            goal.y_m + uy * policy.overshoot_m,
+            goal.theta_rad + turn,
+        )
+    });
+    PillowMove {
+        pillow,
+        target: goal,
+        grasp_offset_m: [0.0, 0.0],
+        via,
+        speed_percent: policy.speed_percent,
+    }
+}
+
+/// Estimates from a perceived frame (failed orientation estimates are left out).
+pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
+    p.seen
+        .iter()
+        .filter_map(|s| {
+            let f: &PillowFit = s.fit.as_ref().ok()?;
+            let pose = BedPose::new(f.x_m, f.y_m, f.theta_rad);
+            let ok = |v: f64, lo: f64, hi: f64| v.is_finite() && (lo..=hi).contains(&v);
+            let size = PillowSize {
+                length_m: if ok(f.length_m, 0.05, 1.0) {
+                    f.length_m
+                } else {
+                    0.20
+                },
+                width_m: if ok(f.width_m, 0.03, 1.0) { f.width_m } else { 0.13 },
+                height_m: if ok(f.height_m, 0.02, 0.3) {
+                    f.height_m
+                } else {
+                    default_height_m
+                },
+            };
+            pose.is_finite().then_some((pose, size, s.detection.confidence))
+        })
+        .collect()
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TaskError {
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error(transparent)]
+    Frame(#[from] crate::frames::FrameError),
+    #[error("perception failed: {0}")]
+    Perception(String),
+}
+
+/// Observers of a running task (progress publishing, the Rerun log).
+pub trait TaskObserver: Send {
+    fn iteration(
+        &mut self,
+        _iteration: u32,
+        _perceived: &Perceived,
+        _estimates: &[Estimate],
+        _goals: &[BedPose],
+    ) {
+    }
+    fn command(&mut self, _action: &Action, _state: &CommandState) {}
+    fn progress(&mut self, progress: &TaskProgress);
+}
+
+/// Runs one task to its end on `link`'s robot.
+pub async fn run_task(
+    link: &mut EdgeLink,
+    perception: Arc<Mutex<Perception>>,
+    task: &TaskRequest,
+    observer: &mut dyn TaskObserver,
+) -> Result<TaskProgress, TaskError> {
+    let regions = link.hello.regions.clone();
+    let default_height = regions.pillow_height_m;
+    let policy = Policy::new(task.strategy, task.tolerance);
+    let mut tracker = Tracker::new(0.10);
+    let mut per: BTreeMap<u32, PillowProgress> = BTreeMap::new();
+    let mut given_up: Vec<u32> = Vec::new();
+    let (mut actions, mut iteration) = (0u32, 0u32);
+    let robot = link.robot.clone();
+    let make =
+        |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
+            TaskProgress {
+                robot: robot.clone(),
+                task_id: task.task_id,
+                state,
+                iteration: it,
+                actions,
+                pillows: per.values().cloned().collect(),
+                message,
+            }
+        };
+    // the arm out of the camera's view
+    let parked = link.run(Action::Park, Duration::from_secs(60), |_| {}).await?;
+    if parked != CommandState::Done {
+        let p = make(
+            TaskState::Failed(format!("park: {parked:?}")),
+            "the arm could not park".into(),
+            &per,
+            0,
+            0,
+        );
+        observer.progress(&p);
+        return Ok(p);
+    }
+    loop {
+        iteration += 1;
+        let frame = capture(link.node(), &link.robot, Duration::from_secs(3), 3).await?;
+        let perception = Arc::clone(&perception);
+        let perceived = tokio::task::spawn_blocking(move || {
+            let mut p = perception
+                .lock()
+                .map_err(|_| "the perception lock is poisoned".to_string())?;
+            p.perceive(&frame).map_err(|e| e.to_string())
+        })
+        .await
+        .map_err(|e| TaskError::Perception(e.to_string()))?
+        .map_err(TaskError::Perception)?;
+        let raw = estimates_of(&perceived, default_height);
+        let ids = tracker.update(&raw.iter().map(|r| r.0).collect::<Vec<_>>());
+        let estimates: Vec<Estimate> = raw
+            .iter()
+            .zip(&ids)
+            .map(|((pose, size, confidence), id)| Estimate {
+                id: *id,
+                pose: *pose,
+                size: *size,
+                confidence: *confidence,
+            })
+            .collect();
+        observer.iteration(iteration, &perceived, &estimates, &task.goals);
+        // pillows seen this time: refresh their estimates; unreachable ones are marked
+        for e in &estimates {
+            let entry = per.entry(e.id).or_insert(PillowProgress {
+                pillow_id: e.id,
+                goal_index: None,
+                estimate: None,
+                outcome: PillowOutcome::Pending,
+                actions: 0,
+            });
+            entry.estimate = Some(e.pose);
+            if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+                entry.outcome = PillowOutcome::Unreachable;
+                if !given_up.contains(&e.id) {
+                    given_up.push(e.id);
+                }
+            }
+        }
+        for (id, p) in per.iter_mut() {
+            if p.actions >= task.max_actions_per_pillow && !given_up.contains(id) {
+                given_up.push(*id);
+                p.outcome = PillowOutcome::GaveUp;
+            }
+        }
+        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &given_up);
+        for (e, g) in estimates.iter().zip(&goal_of) {
+            if let Some(p) = per.get_mut(&e.id) {
+                p.goal_index = g.map(|g| g as u16);
+                let placed = g.is_some_and(|g| policy.tolerance.accepts(&e.pose, &task.goals[g]));
+                if placed {
+                    p.outcome = PillowOutcome::Placed;
+                } else if p.outcome == PillowOutcome::Placed {
+                    p.outcome = PillowOutcome::Pending;
+                }
+            }
+        }
+        let (pillow, goal, action) = match decision {
+            Decision::Finished => {
+                let p = make(
+                    TaskState::Finished,
+                    "every goal has a pillow within ε".into(),
+                    &per,
+                    iteration,
+                    actions,
+                );
+                observer.progress(&p);
+                return Ok(p);
+            }
+            Decision::Stuck => {
+                for p in per.values_mut() {
+                    if p.outcome == PillowOutcome::Pending {
+                        p.outcome = PillowOutcome::GaveUp;
+                    }
+                }
+                let p = make(
+                    TaskState::Finished,
+                    if estimates.is_empty() {
+                        "no pillow in view".into()
+                    } else {
+                        "nothing more can be done: the rest are unreachable or out of actions".into()
+                    },
+                    &per,
+                    iteration,
+                    actions,
+                );
+                observer.progress(&p);
+                return Ok(p);
+            }
+            Decision::Act { pillow, goal, action } => (pillow, goal, action),
+        };
+        if actions >= task.max_actions as u32 {
+            for p in per.values_mut() {
+                if p.outcome == PillowOutcome::Pending {
+                    p.outcome = PillowOutcome::GaveUp;
+                }
+            }
+            let p = make(
+                TaskState::Finished,
+                format!("the task's {} actions are used up", task.max_actions),
+                &per,
+                iteration,
+                actions,
+            );
+            observer.progress(&p);
+            return Ok(p);
+        }
+        let what = crate::edge_link::action_name(&action);
+        let p = make(
+            TaskState::Running,
+            format!("{what} of pillow {pillow} to goal {goal}"),
+            &per,
+            iteration,
+            actions,
+        );
+        observer.progress(&p);
+        let shown = action.clone();
+        let state = link
+            .run(action, Duration::from_secs(120), |s| observer.command(&shown, s))
+            .await?;
+        match &state {
+            CommandState::Done | CommandState::Failed(_) => {
+                actions += 1;
+                if let Some(p) = per.get_mut(&pillow) {
+                    p.actions += 1;
+                }
+            }
+            CommandState::Aborted(reason) => {
+                let p = make(
+                    TaskState::Stopped(reason.clone()),
+                    format!("{what} aborted: {reason}"),
+                    &per,
+                    iteration,
+                    actions,
+                );
+                observer.progress(&p);
+                return Ok(p);
+            }
+            CommandState::Rejected(reason) => {
+                tracing::warn!("{what} of pillow {pillow} rejected: {reason}");
+                // a rejected command counts against the pillow, so it is retried within bounds
+                if let Some(p) = per.get_mut(&pillow) {
+                    p.actions += 1;
+                }
+            }
+            _ => {}
+        }
+        if let CommandState::Failed(reason) = &state {
+            tracing::warn!("{what} of pillow {pillow} failed: {reason}");
+            // a failed macro ends parked or stopped; park before the next look
+            let _ = link.run(Action::Park, Duration::from_secs(60), |_| {}).await;
+        }
+    }
+}
