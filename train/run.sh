@@ -55,12 +55,32 @@ fi
 "$PY" train/export.py --checkpoint "$WORK/run/best.pt" --out models/pillow-yolov4-tiny.onnx
 
 # the held-out test set: the fixed robot camera of `pillow-sim serve` (mount error seed 1, so a
-# calibration of the served twin applies), full clutter, seeds from their own range
+# calibration of the served twin applies), the arm parked as the placement loop captures, full
+# clutter, seeds from their own range
 TEST="$WORK/test"
 if [[ ! -e $TEST/.done-$TEST_SCENES ]]; then
   rm -rf "$TEST"
-  "$SIM" dataset --out "$TEST" --scenes "$TEST_SCENES" --seed 1000000 --varied --clutter-max --camera-error-seed 1
+  "$SIM" dataset --out "$TEST" --scenes "$TEST_SCENES" --seed 1000000 --varied --clutter-max \
+    --camera-error-seed 1 --arm-parked
   touch "$TEST/.done-$TEST_SCENES"
 fi
-"$VH" eval --dataset "$TEST" --orientation paper --json "$WORK/eval-paper.json"
-"$VH" eval --dataset "$TEST" --orientation default --json "$WORK/eval-default.json"
+
+# calibrate that camera the way a site does: the twin and the edge controller as processes,
+# `vision-host calibrate` over Zenoh
+cargo build -q -p edge-controller
+CAL="$WORK/calibration.toml"
+if [[ ! -e $CAL ]]; then
+  "$SIM" serve --robot train-cal --tcp-port 41091 --modbus-port 5591 --camera-error-seed 1 \
+    --listen tcp/127.0.0.1:7591 > "$WORK/cal-sim.log" 2>&1 &
+  SIM_PID=$!
+  sleep 2
+  target/debug/edge-controller --edge-config deploy/edge.toml --robot-id train-cal --tcp-port 41091 \
+    --modbus-port 5591 --listen tcp/127.0.0.1:7592 --connect tcp/127.0.0.1:7591 > "$WORK/cal-edge.log" 2>&1 &
+  EDGE_PID=$!
+  "$VH" calibrate --robot train-cal --connect tcp/127.0.0.1:7591 --out "$CAL" || true
+  kill "$EDGE_PID" "$SIM_PID" 2>/dev/null || true
+  [[ -e $CAL ]] || { echo "calibration failed: see $WORK/cal-*.log"; exit 1; }
+fi
+for m in paper default; do
+  "$VH" eval --dataset "$TEST" --calibration "$CAL" --orientation "$m" --json "$WORK/eval-$m.json"
+done

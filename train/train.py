@@ -274,8 +274,8 @@ def main():
 
     last = args.out / "last.pt"
     state = torch.load(last, weights_only=False) if args.resume and last.exists() else None
-    if state and state.get("done"):
-        log(f"{last} is a finished run; nothing to do")
+    if state and state.get("done") and (args.epochs or state.get("spent_s", 0.0) >= args.minutes * 60):
+        log(f"{last} is a finished run; nothing to do (a larger --minutes continues it)")
         return
     random.seed(args.seed)
     np.random.seed(args.seed)

@@ -153,8 +153,18 @@ fn check_pillow_move(m: &PillowMove, ws: &Workspace) -> Result<(), RejectReason>
         )));
     }
     check_speed(m.speed_percent, ws.safety.speed_cap_percent)?;
+    // The top-down grasp must reach the point it grasps: with the paper's centre grasp that is
+    // the centre (R_P is where centres can be grasped); an off-centre grasp of a pillow in R_A
+    // needs its grasp point in R_P, and the centre at least in R_A.
     let p = &m.pillow.pose;
-    in_region(ws, "pillow centre", true, p.x_m, p.y_m)?;
+    let (s, c) = p.theta_rad.sin_cos();
+    let (gx, gy) = (p.x_m + c * ox - s * oy, p.y_m + s * ox + c * oy);
+    if ox == 0.0 && oy == 0.0 {
+        in_region(ws, "pillow centre", true, p.x_m, p.y_m)?;
+    } else {
+        in_region(ws, "pillow centre", false, p.x_m, p.y_m)?;
+        in_region(ws, "grasp point", true, gx, gy)?;
+    }
     if let Some(via) = &m.via {
         in_region(ws, "via", true, via.x_m, via.y_m)?;
     }

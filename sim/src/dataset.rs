@@ -56,7 +56,14 @@ pub struct DatasetArgs {
     /// scene draws its own mount error from its seed.
     #[arg(long)]
     pub camera_error_seed: Option<u64>,
+    /// The arm parked out of the camera's view (as the placement loop captures), instead of
+    /// somewhere above the bed.
+    #[arg(long)]
+    pub arm_parked: bool,
 }
+
+/// The edge controller's park pose (edge-controller `macros::PARK`): forearm up, out of view.
+pub const PARK_JOINTS: Joints = Joints([0.0, 0.62, 0.85, 0.0, -0.2, 0.0]);
 
 #[derive(Serialize)]
 struct PillowLabel {
@@ -207,7 +214,7 @@ pub fn write_scene(
     let layout = random_layout(&mut rng, site, args.varied);
     let world = build_world(site, PhysicsParams::default(), &layout, clutter, seed);
     // the arm: somewhere above the bed or parked, as in a real session
-    let joints = Joints([
+    let random_joints = Joints([
         rng.gen_range(-1.2..1.2),
         rng.gen_range(-0.6..0.5),
         rng.gen_range(-1.2..0.4),
@@ -215,6 +222,11 @@ pub fn write_scene(
         rng.gen_range(-1.5..-0.3),
         0.0,
     ]);
+    let joints = if args.arm_parked {
+        PARK_JOINTS
+    } else {
+        random_joints
+    };
     let mut mount = true_mount(
         site,
         Some(args.camera_error_seed.unwrap_or(seed)),
@@ -355,6 +367,7 @@ pub fn write_dataset(args: &DatasetArgs) -> anyhow::Result<()> {
         "varied": args.varied,
         "viewpoint_jitter_m": args.viewpoint_jitter,
         "camera_error_seed": args.camera_error_seed,
+        "arm_parked": args.arm_parked,
         "pillows": pillows,
     });
     std::fs::write(

@@ -106,11 +106,22 @@ pub struct Stack {
 
 impl Stack {
     pub fn start(robot: &str, camera_error_seed: u64, dir: &Path) -> anyhow::Result<Stack> {
+        Stack::start_with(robot, camera_error_seed, &[], dir)
+    }
+
+    /// [`Stack::start`] with extra `pillow-sim serve` flags (e.g. `--checkerboard`).
+    pub fn start_with(
+        robot: &str,
+        camera_error_seed: u64,
+        extra_sim_args: &[&str],
+        dir: &Path,
+    ) -> anyhow::Result<Stack> {
         let (tcp, modbus, zport) = (free_port(), free_port(), free_port());
         let endpoint = format!("tcp/127.0.0.1:{zport}");
         let sim = bin("pillow-sim", "pillow-sim")?;
         let edge = bin("edge-controller", "edge-controller")?;
         let s = |v: &str| v.to_owned();
+        let mut sim_args = extra_sim_args.iter().map(|a| s(a)).collect::<Vec<_>>();
         let mut procs = vec![Proc::spawn(
             "pillow-sim",
             &sim,
@@ -126,7 +137,10 @@ impl Stack {
                 camera_error_seed.to_string(),
                 s("--listen"),
                 endpoint.clone(),
-            ],
+            ]
+            .into_iter()
+            .chain(sim_args.drain(..))
+            .collect::<Vec<_>>(),
             dir,
         )?];
         // the robot's servers must be up before the edge connects

@@ -147,3 +147,104 @@ async fn visit(
     }
     Ok((reports, intrinsics))
 }
+
+/// The bed-plane cross-check: a checkerboard lying on the bed, its inner corners found in the
+/// colour image, lifted to 3D with the depth image and moved into the robot frame with the new
+/// calibration; they should lie on the bed top, one square apart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlaneCheck {
+    pub corners: usize,
+    /// Mean and largest |z − bed top| of the corners, m.
+    pub mean_abs_z_m: f64,
+    pub max_abs_z_m: f64,
+    /// Mean neighbour spacing of the corners minus the square size, m.
+    pub spacing_error_m: f64,
+}
+
+/// Runs the check on one frame; `inner` is the board's inner-corner count (columns, rows).
+pub fn bed_plane_check(
+    frame: &crate::frames::Frame,
+    robot_from_camera: &nalgebra::Isometry3<f64>,
+    bed_top_z_m: f64,
+    inner: (i32, i32),
+    square_m: f64,
+) -> Result<PlaneCheck, String> {
+    use opencv::core::{Mat, Point2f, Size, TermCriteria, Vector};
+    use opencv::prelude::*;
+    let (w, h) = (frame.width_px, frame.height_px);
+    let cv = |e: opencv::Error| e.to_string();
+    let rgb = Mat::from_slice(&frame.rgb).map_err(cv)?;
+    let rgb = rgb.reshape(3, h as i32).map_err(cv)?;
+    let mut grey = Mat::default();
+    opencv::imgproc::cvt_color_def(&rgb, &mut grey, opencv::imgproc::COLOR_RGB2GRAY).map_err(cv)?;
+    let mut corners: Vector<Point2f> = Vector::new();
+    let size = Size::new(inner.0, inner.1);
+    let found = opencv::calib3d::find_chessboard_corners(
+        &grey,
+        size,
+        &mut corners,
+        opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
+    )
+    .map_err(cv)?;
+    if !found {
+        return Err(format!(
+            "no {}×{} checkerboard found in the frame: is it on the bed and in view?",
+            inner.0 + 1,
+            inner.1 + 1
+        ));
+    }
+    let criteria = TermCriteria::new(3, 30, 0.01).map_err(cv)?;
+    opencv::imgproc::corner_sub_pix(&grey, &mut corners, Size::new(5, 5), Size::new(-1, -1), criteria)
+        .map_err(cv)?;
+    let depth_at = |u: f32, v: f32| -> Option<f64> {
+        let (cu, cv) = (u.round() as i64, v.round() as i64);
+        let mut d: Vec<u16> = Vec::new();
+        for dv in -2..=2 {
+            for du in -2..=2 {
+                let (x, y) = (cu + du, cv + dv);
+                if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+                    let z = frame.depth[y as usize * w + x as usize];
+                    if z > 0 {
+                        d.push(z);
+                    }
+                }
+            }
+        }
+        d.sort_unstable();
+        d.get(d.len() / 2).map(|z| *z as f64 * frame.depth_scale_m)
+    };
+    let mut pts: Vec<Option<nalgebra::Point3<f64>>> = Vec::new();
+    for c in corners.iter() {
+        pts.push(depth_at(c.x, c.y).map(|z| {
+            let p = nalgebra::Point3::new(
+                (c.x as f64 - frame.cx_px) / frame.fx_px * z,
+                (c.y as f64 - frame.cy_px) / frame.fy_px * z,
+                z,
+            );
+            robot_from_camera * p
+        }));
+    }
+    let zs: Vec<f64> = pts.iter().flatten().map(|p| (p.z - bed_top_z_m).abs()).collect();
+    if zs.len() < 4 {
+        return Err("the checkerboard's corners have no depth readings".into());
+    }
+    let mut spacing = Vec::new();
+    let cols = inner.0 as usize;
+    for (k, p) in pts.iter().enumerate() {
+        let Some(p) = p else { continue };
+        if (k + 1) % cols != 0
+            && let Some(Some(q)) = pts.get(k + 1)
+        {
+            spacing.push((p - q).norm());
+        }
+        if let Some(Some(q)) = pts.get(k + cols) {
+            spacing.push((p - q).norm());
+        }
+    }
+    Ok(PlaneCheck {
+        corners: zs.len(),
+        mean_abs_z_m: zs.iter().sum::<f64>() / zs.len() as f64,
+        max_abs_z_m: zs.iter().copied().fold(0.0, f64::max),
+        spacing_error_m: spacing.iter().sum::<f64>() / spacing.len().max(1) as f64 - square_m,
+    })
+}

@@ -169,6 +169,11 @@ impl EdgeLink {
         &self.node
     }
 
+    /// The shared slot the joint stream writes into (read it while a command runs).
+    pub fn joints_handle(&self) -> Arc<Mutex<Option<JointState>>> {
+        Arc::clone(&self.joints)
+    }
+
     pub fn latest_joints(&self) -> Option<JointState> {
         self.joints.lock().ok().and_then(|j| j.clone())
     }

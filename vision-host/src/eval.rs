@@ -38,6 +38,7 @@ pub struct EvalOptions {
     pub methods: Vec<Method>,
     pub camera: CameraSource,
     pub limit: Option<usize>,
+    pub worst: usize,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Default, PartialEq)]
@@ -92,6 +93,9 @@ pub struct Orientation {
     pub angle_error_deg: Stats,
     pub angle_rms_deg: f64,
     pub position_error_cm: Stats,
+    /// |estimated − true| length and width (where the method estimates a size), cm.
+    pub length_error_cm: Stats,
+    pub width_error_cm: Stats,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -112,6 +116,17 @@ pub struct Report {
     pub detection: DetectionReport,
     pub methods: Vec<MethodReport>,
     pub median_ms: StageMs,
+    /// The worst GT-crop estimates per method (`--worst N`).
+    pub worst: Vec<WorstCase>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct WorstCase {
+    pub method: &'static str,
+    pub scene_seed: u64,
+    pub pillow_id: u32,
+    pub angle_error_deg: f64,
+    pub position_error_cm: f64,
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Default)]
@@ -165,6 +180,10 @@ struct Errors {
     angle_deg: Vec<f64>,
     position_cm: Vec<f64>,
     failures: usize,
+    length_cm: Vec<f64>,
+    width_cm: Vec<f64>,
+    /// (angle error °, position error cm, scene seed, pillow id) of every estimate
+    cases: Vec<(f64, f64, u64, u32)>,
 }
 
 impl Errors {
@@ -191,6 +210,8 @@ impl Errors {
             angle_error_deg: Stats::of(&self.angle_deg),
             angle_rms_deg: rms,
             position_error_cm: Stats::of(&self.position_cm),
+            length_error_cm: Stats::of(&self.length_cm),
+            width_error_cm: Stats::of(&self.width_cm),
         }
     }
 }
@@ -293,10 +314,19 @@ pub fn evaluate(
             for (p, b) in &required {
                 match estimate(method, o, b) {
                     Ok(f) => {
-                        crops[mi].angle_deg.push(angle_err(f.theta_rad, p.pose.theta_rad));
+                        let (a, d) = (
+                            angle_err(f.theta_rad, p.pose.theta_rad),
+                            100.0 * (f.x_m - p.pose.x_m).hypot(f.y_m - p.pose.y_m),
+                        );
+                        crops[mi].angle_deg.push(a);
+                        crops[mi].position_cm.push(d);
                         crops[mi]
-                            .position_cm
-                            .push(100.0 * (f.x_m - p.pose.x_m).hypot(f.y_m - p.pose.y_m));
+                            .length_cm
+                            .push(100.0 * (f.length_m - p.size.length_m).abs());
+                        crops[mi]
+                            .width_cm
+                            .push(100.0 * (f.width_m - p.size.width_m).abs());
+                        crops[mi].cases.push((a, d, scene.seed, p.pillow_id));
                     }
                     Err(_) => crops[mi].failures += 1,
                 }
@@ -353,6 +383,23 @@ pub fn evaluate(
                 doe: doe[mi].summary(),
             })
             .collect(),
+        worst: opts
+            .methods
+            .iter()
+            .enumerate()
+            .flat_map(|(mi, m)| {
+                let mut c = crops[mi].cases.clone();
+                c.sort_by(|a, b| b.0.total_cmp(&a.0));
+                c.truncate(opts.worst);
+                c.into_iter().map(move |(a, d, seed, id)| WorstCase {
+                    method: method_name(*m),
+                    scene_seed: seed,
+                    pillow_id: id,
+                    angle_error_deg: a,
+                    position_error_cm: d,
+                })
+            })
+            .collect(),
         median_ms: StageMs {
             r2o: median(&mut t_r2o),
             detect: median(&mut t_det),
@@ -387,7 +434,7 @@ pub fn table(r: &Report) -> String {
     for m in &r.methods {
         for (what, o) in [("GT crops", &m.gt_crops), ("full DOE", &m.doe)] {
             s += &format!(
-                "{:<8} {:<8}: PP@10 {:.1}%  PP@20 {:.1}%  PP@30 {:.1}%  angle RMS {:.2}° p95 {:.2}°  position mean {:.2} cm p95 {:.2} cm  (n {}, {} failed)\n",
+                "{:<8} {:<8}: PP@10 {:.1}%  PP@20 {:.1}%  PP@30 {:.1}%  angle RMS {:.2}° p95 {:.2}°  position mean {:.2} cm p95 {:.2} cm  size error mean {:.2}/{:.2} cm  (n {}, {} failed)\n",
                 m.method,
                 what,
                 100.0 * o.pp10,
@@ -397,10 +444,18 @@ pub fn table(r: &Report) -> String {
                 o.angle_error_deg.p95,
                 o.position_error_cm.mean,
                 o.position_error_cm.p95,
+                o.length_error_cm.mean,
+                o.width_error_cm.mean,
                 o.n,
                 o.failures
             );
         }
+    }
+    for w in &r.worst {
+        s += &format!(
+            "worst {:<8} scene {} pillow {}: {:.1}° {:.2} cm\n",
+            w.method, w.scene_seed, w.pillow_id, w.angle_error_deg, w.position_error_cm
+        );
     }
     s += &format!(
         "median per frame: R2O {:.2} ms, detection {:.2} ms, orientation {:.2} ms\n",

@@ -17,4 +17,5 @@ pub mod pipeline;
 pub mod placement;
 pub mod r2o;
 pub mod serve;
+pub mod viewer;
 pub mod yolo_export;

@@ -92,12 +92,16 @@ enum Command {
         /// reported figures use --calibration).
         #[arg(long)]
         recorded_camera: bool,
-        /// Pillows less visible than this are not required (nor held against a detection).
-        #[arg(long, default_value_t = 0.25)]
+        /// Pillows less visible than this are not required (nor held against a detection):
+        /// the paper's clutter leaves at least about half of each pillow visible.
+        #[arg(long, default_value_t = 0.5)]
         min_visible: f64,
         /// Evaluate only the first N scenes.
         #[arg(long)]
         limit: Option<usize>,
+        /// List the N worst ground-truth-crop orientation estimates per method.
+        #[arg(long, default_value_t = 0)]
+        worst: usize,
         #[command(flatten)]
         model: ModelArgs,
     },
@@ -120,6 +124,14 @@ enum Command {
         /// How long to wait for the edge's hello, seconds.
         #[arg(long, default_value_t = 10)]
         wait_s: u64,
+        /// Cross-check the bed plane with a checkerboard lying on the bed (7 × 5 squares of
+        /// 3 cm unless --board-squares / --board-square-m say otherwise).
+        #[arg(long)]
+        checkerboard: bool,
+        #[arg(long, num_args = 2, default_values_t = vec![7i32, 5])]
+        board_squares: Vec<i32>,
+        #[arg(long, default_value_t = 0.03)]
+        board_square_m: f64,
         #[command(flatten)]
         zenoh: ZenohArgs,
     },
@@ -137,10 +149,29 @@ enum Command {
         /// How long to wait for the edge's hello, seconds.
         #[arg(long, default_value_t = 30)]
         wait_s: u64,
+        /// The Rerun live view: off, spawn (start a viewer), connect[=URL] or save=FILE.rrd.
+        #[arg(long, default_value = "off")]
+        rerun: vision_host::viewer::Sink,
         #[command(flatten)]
         model: ModelArgs,
         #[command(flatten)]
         zenoh: ZenohArgs,
+    },
+    /// Detector latency (median of --runs) for each model × thread count, on an overhead image
+    /// of the site's grid size.
+    BenchDetector {
+        /// Models to time (repeatable).
+        #[arg(long = "model", required = true)]
+        models: Vec<PathBuf>,
+        /// Intra-op thread counts to try (repeatable).
+        #[arg(long = "threads", default_values_t = vec![1usize, 2])]
+        threads: Vec<usize>,
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        #[arg(long)]
+        ort_lib: Option<PathBuf>,
+        #[arg(long, default_value = "deploy/site.toml")]
+        site: PathBuf,
     },
     /// Time the perception chain per stage on a dataset's frames (median ms), against the
     /// single-threaded reference R2O in the same run.
@@ -235,6 +266,7 @@ fn main() -> anyhow::Result<()> {
             recorded_camera,
             min_visible,
             limit,
+            worst,
             model,
         } => {
             use vision_host::eval::{CameraSource, EvalOptions, evaluate, table};
@@ -259,6 +291,7 @@ fn main() -> anyhow::Result<()> {
                 methods: methods(orientation),
                 camera,
                 limit,
+                worst,
             };
             let report = evaluate(&mut p, &dataset, &model.model, &opts)?;
             print!("{}", table(&report));
@@ -275,6 +308,9 @@ fn main() -> anyhow::Result<()> {
             max_rms_px,
             speed_percent,
             wait_s,
+            checkerboard,
+            board_squares,
+            board_square_m,
             zenoh,
         } => {
             let robot = RobotId::new(robot)?;
@@ -292,9 +328,35 @@ fn main() -> anyhow::Result<()> {
                 let points = vision_host::calibrate::default_points();
                 let outcome =
                     vision_host::calibrate::calibrate(&mut link, &points, max_rms_px, speed_percent).await;
+                let board = if checkerboard && let Ok((c, _)) = &outcome {
+                    let frame =
+                        vision_host::frames::capture(&node, &link.robot, Duration::from_secs(3), 3).await?;
+                    let top = link.hello.site.bed.top_z_m;
+                    let inner = (board_squares[0] - 1, board_squares[1] - 1);
+                    Some(vision_host::calibrate::bed_plane_check(
+                        &frame,
+                        &c.robot_from_camera,
+                        top,
+                        inner,
+                        board_square_m,
+                    ))
+                } else {
+                    None
+                };
                 link.release().await;
                 let (c, _) = outcome?;
                 vision_host::calibration::save(&out, &c)?;
+                match board {
+                    Some(Ok(b)) => println!(
+                        "bed-plane check: {} checkerboard corners {:.1} mm (mean) / {:.1} mm (max) from the bed top, spacing off by {:.2} mm",
+                        b.corners,
+                        b.mean_abs_z_m * 1e3,
+                        b.max_abs_z_m * 1e3,
+                        b.spacing_error_m * 1e3
+                    ),
+                    Some(Err(e)) => println!("bed-plane check not made: {e}"),
+                    None => {}
+                }
                 println!(
                     "calibrated from {} of {} points: RMS {:.2} px, max {:.2} px; wrote {}",
                     c.inliers,
@@ -311,6 +373,7 @@ fn main() -> anyhow::Result<()> {
             host_id,
             calibration,
             wait_s,
+            rerun,
             model,
             zenoh,
         } => {
@@ -333,7 +396,15 @@ fn main() -> anyhow::Result<()> {
                 )
                 .await?;
                 tracing::info!("claimed {}; waiting for tasks", link.robot);
-                let serving = vision_host::serve::serve(Arc::clone(&node), link, perception, || None);
+                let recording = vision_host::viewer::open(&rerun)?;
+                let hello = link.hello.clone();
+                let extra = move || {
+                    recording.clone().map(|rec| {
+                        Box::new(vision_host::viewer::Viewer::new(rec, &hello))
+                            as Box<dyn vision_host::placement::TaskObserver>
+                    })
+                };
+                let serving = vision_host::serve::serve(Arc::clone(&node), link, perception, extra);
                 tokio::select! {
                     r = serving => r,
                     _ = tokio::signal::ctrl_c() => {
@@ -342,6 +413,42 @@ fn main() -> anyhow::Result<()> {
                     }
                 }
             })?;
+        }
+        Command::BenchDetector {
+            models,
+            threads,
+            runs,
+            ort_lib,
+            site,
+        } => {
+            let grid = grid_for(&load_site(&site)?, GRID_MARGIN_M, GRID_RESOLUTION_M);
+            let lib = find_runtime(ort_lib.as_deref(), &repo_root())?;
+            let runtime = Runtime::load(&lib)?;
+            let (w, h) = (grid.width_px, grid.height_px);
+            // a deterministic textured image of the overhead's size
+            let rgb: Vec<u8> = (0..3 * w * h).map(|i| ((i * 7919) % 251) as u8).collect();
+            for m in &models {
+                for &t in &threads {
+                    let mut d = Detector::load(&runtime, m, t)?;
+                    for _ in 0..5 {
+                        d.detect(&rgb, w, h)?;
+                    }
+                    let mut ms: Vec<f64> = (0..runs.max(1))
+                        .map(|_| {
+                            let t0 = std::time::Instant::now();
+                            d.detect(&rgb, w, h).map(|_| t0.elapsed().as_secs_f64() * 1e3)
+                        })
+                        .collect::<Result<_, _>>()?;
+                    println!(
+                        "{} ({}×{} input), {t} thread(s): median {:.2} ms over {} runs (includes letterbox and decoding)",
+                        m.display(),
+                        d.input_w,
+                        d.input_h,
+                        median(&mut ms),
+                        ms.len()
+                    );
+                }
+            }
         }
         Command::Bench {
             dataset,

@@ -241,7 +241,57 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     hs.sort_by(f32::total_cmp);
     let top = hs[(hs.len() * 9) / 10];
     let cut = (top * 0.5).max(MIN_HEIGHT_M);
-    let inside = |u: usize, v: usize| o.height_at(u, v).is_some_and(|h| h >= cut);
+    let high = |u: usize, v: usize| o.height_at(u, v).is_some_and(|h| h >= cut);
+    // Neighbours as high as the pillow (a touching pillow, a toy) are told apart by colour: the
+    // pillow's colour is the median of the high cells of the box's dominant colour, and a cell
+    // belongs to it when it is high *and* near that colour (tolerance from the spread of those
+    // cells, so shading and seams stay in).
+    let colour = |u: usize, v: usize| {
+        let k = 3 * (v * w + u);
+        [o.rgb[k] as f32, o.rgb[k + 1] as f32, o.rgb[k + 2] as f32]
+    };
+    // the dominant colour of the high cells in the box (a coarse 8-level-per-channel histogram):
+    // a fold or toy lying across the middle of the pillow must not set the reference
+    let mut bins = vec![0u32; 512];
+    let bin = |c: [f32; 3]| ((c[0] as usize >> 5) << 6) | ((c[1] as usize >> 5) << 3) | (c[2] as usize >> 5);
+    for v in v0..v1 {
+        for u in u0..u1 {
+            if high(u, v) {
+                bins[bin(colour(u, v))] += 1;
+            }
+        }
+    }
+    let top_bin = (0..bins.len()).max_by_key(|&i| bins[i]).unwrap_or(0);
+    let mut middle: Vec<[f32; 3]> = Vec::new();
+    for v in v0..v1 {
+        for u in u0..u1 {
+            if high(u, v) && bin(colour(u, v)) == top_bin {
+                middle.push(colour(u, v));
+            }
+        }
+    }
+    let reference = (middle.len() >= 10).then(|| {
+        let med = |c: usize| {
+            let mut x: Vec<f32> = middle.iter().map(|p| p[c]).collect();
+            x.sort_by(f32::total_cmp);
+            x[x.len() / 2]
+        };
+        let r = [med(0), med(1), med(2)];
+        let dist =
+            |p: &[f32; 3]| ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2) + (p[2] - r[2]).powi(2)).sqrt();
+        let mut d: Vec<f32> = middle.iter().map(dist).collect();
+        d.sort_by(f32::total_cmp);
+        let spread = d[(d.len() * 3) / 4];
+        (r, (3.0 * spread).clamp(40.0, 90.0))
+    });
+    let similar = |u: usize, v: usize| match reference {
+        Some((r, tol)) => {
+            let p = colour(u, v);
+            ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2) + (p[2] - r[2]).powi(2)).sqrt() <= tol
+        }
+        None => true,
+    };
+    let inside = |u: usize, v: usize| high(u, v) && similar(u, v);
     // the connected region under (or nearest to) the box centre
     let mut label = vec![false; cw * ch];
     let (cu, cv) = (b.cx.round() as isize, b.cy.round() as isize);
@@ -268,26 +318,55 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     let Some(seed) = seed else {
         return Err(OrientationError::TooFewPixels(0));
     };
-    let mut stack = vec![seed];
-    let mut pts = Vec::new();
-    let mut heights = Vec::new();
-    label[(seed.1 - v0) * cw + (seed.0 - u0)] = true;
-    while let Some((u, v)) = stack.pop() {
+    // connected parts of the mask in the window: the one at the centre, plus parts a strip of
+    // clutter (a fold lying across the pillow) has cut off, when they lie (90%) inside the
+    // detection box and are not tiny — a touching neighbour of the same colour sticks out
+    let flood = |start: (usize, usize), label: &mut Vec<bool>| {
+        let mut stack = vec![start];
+        let mut part = Vec::new();
+        label[(start.1 - v0) * cw + (start.0 - u0)] = true;
+        while let Some((u, v)) = stack.pop() {
+            part.push((u, v));
+            for (du, dv) in [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)] {
+                let (nu, nv) = (u as isize + du, v as isize + dv);
+                if nu < u0 as isize || nu >= u1 as isize || nv < v0 as isize || nv >= v1 as isize {
+                    continue;
+                }
+                let (nu, nv) = (nu as usize, nv as usize);
+                let k = (nv - v0) * cw + (nu - u0);
+                if !label[k] && inside(nu, nv) {
+                    label[k] = true;
+                    stack.push((nu, nv));
+                }
+            }
+        }
+        part
+    };
+    let mut cells = flood(seed, &mut label);
+    let main = cells.len();
+    for v in v0..v1 {
+        for u in u0..u1 {
+            if label[(v - v0) * cw + (u - u0)] || !inside(u, v) {
+                continue;
+            }
+            let part = flood((u, v), &mut label);
+            let within = part
+                .iter()
+                .filter(|(u, v)| {
+                    (*u as f64 + 0.5 - b.cx).abs() <= b.w / 2.0 && (*v as f64 + 0.5 - b.cy).abs() <= b.h / 2.0
+                })
+                .count();
+            if part.len() * 10 >= main && within * 10 >= part.len() * 9 {
+                cells.extend(part);
+            }
+        }
+    }
+    let mut pts = Vec::with_capacity(cells.len());
+    let mut heights = Vec::with_capacity(cells.len());
+    for (u, v) in cells {
         pts.push([u as f64, v as f64]);
         if let Some(h) = o.height_at(u, v) {
             heights.push(h);
-        }
-        for (du, dv) in [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)] {
-            let (nu, nv) = (u as isize + du, v as isize + dv);
-            if nu < u0 as isize || nu >= u1 as isize || nv < v0 as isize || nv >= v1 as isize {
-                continue;
-            }
-            let (nu, nv) = (nu as usize, nv as usize);
-            let k = (nv - v0) * cw + (nu - u0);
-            if !label[k] && inside(nu, nv) {
-                label[k] = true;
-                stack.push((nu, nv));
-            }
         }
     }
     if pts.len() < 20 {

@@ -49,6 +49,15 @@ impl Tracker {
         }
     }
 
+    /// Where a pillow should be after a command moved it (the target), so the next look finds
+    /// it under the same id.
+    /// The previous pose stays a candidate too: a grasp that slipped leaves the pillow there.
+    pub fn moved(&mut self, id: u32, to: BedPose) {
+        if self.last.iter().any(|(i, _)| *i == id) {
+            self.last.push((id, to));
+        }
+    }
+
     /// Ids for `poses`, in order.
     pub fn update(&mut self, poses: &[BedPose]) -> Vec<u32> {
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
@@ -62,11 +71,12 @@ impl Tracker {
         }
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut ids: Vec<Option<u32>> = vec![None; poses.len()];
-        let mut taken = vec![false; self.last.len()];
+        let mut taken: Vec<u32> = Vec::new();
         for (_, i, j) in pairs {
-            if ids[i].is_none() && !taken[j] {
-                ids[i] = Some(self.last[j].0);
-                taken[j] = true;
+            let id = self.last[j].0;
+            if ids[i].is_none() && !taken.contains(&id) {
+                ids[i] = Some(id);
+                taken.push(id);
             }
         }
         let ids: Vec<u32> = ids
@@ -188,6 +198,44 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
     None
 }
 
+/// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
+/// of a drag, when that point is in R_P (1 cm inside) at the start and at the goal. Offsets
+/// along the long axis up to 6 cm and the short axis up to 4 cm (the twin's off-centre grasps
+/// hold 89% of the time at 7 cm, docs/twin.md), the smallest that works; in the pillow's frame.
+pub fn off_centre_grasp(
+    pose: &BedPose,
+    size: &PillowSize,
+    goal: &BedPose,
+    regions: &Regions,
+) -> Option<[f64; 2]> {
+    let inside = |x: f64, y: f64| {
+        [(0.0, 0.0), (0.01, 0.0), (-0.01, 0.0), (0.0, 0.01), (0.0, -0.01)]
+            .iter()
+            .all(|(dx, dy)| regions.in_placeable(x + dx, y + dy))
+    };
+    let at = |p: &BedPose, o: [f64; 2]| {
+        let (s, c) = p.theta_rad.sin_cos();
+        (p.x_m + c * o[0] - s * o[1], p.y_m + s * o[0] + c * o[1])
+    };
+    let mut candidates: Vec<[f64; 2]> = Vec::new();
+    for a in [0.03, 0.045, 0.06] {
+        if a <= size.length_m / 2.0 - 0.03 {
+            candidates.extend([[a, 0.0], [-a, 0.0]]);
+        }
+    }
+    for b in [0.03, 0.04] {
+        if b <= size.width_m / 2.0 - 0.025 {
+            candidates.extend([[0.0, b], [0.0, -b]]);
+        }
+    }
+    candidates.sort_by(|p, q| p[0].hypot(p[1]).total_cmp(&q[0].hypot(q[1])));
+    candidates.into_iter().find(|o| {
+        let (sx, sy) = at(pose, *o);
+        let (tx, ty) = at(goal, *o);
+        inside(sx, sy) && inside(tx, ty)
+    })
+}
+
 /// The goal a pillow is meant for is blocked while another pillow lies on it.
 fn blocked(goal: &BedPose, mover: u32, estimates: &[Estimate]) -> bool {
     estimates
@@ -202,6 +250,7 @@ pub fn decide(
     regions: &Regions,
     policy: &Policy,
     given_up: &[u32],
+    no_offset: &[u32],
 ) -> (Decision, Vec<Option<usize>>) {
     let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
     let placed =
@@ -232,6 +281,25 @@ pub fn decide(
         let action = if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
             Action::PillowMove(pillow_move(pillow, goals[g], policy))
         } else if regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+            let off = (policy.strategy == Strategy::Default && !no_offset.contains(&e.id))
+                .then(|| off_centre_grasp(&e.pose, &e.size, &goals[g], regions))
+                .flatten();
+            if let Some(offset) = off {
+                return (
+                    Decision::Act {
+                        pillow: e.id,
+                        goal: g,
+                        action: Action::PillowMove(PillowMove {
+                            pillow,
+                            target: goals[g],
+                            grasp_offset_m: offset,
+                            via: None,
+                            speed_percent: policy.speed_percent,
+                        }),
+                    },
+                    goal_of,
+                );
+            }
             match drag_target(&e.pose, regions, policy.drag_margin_m) {
                 Some(target) => Action::PillowDrag(PillowDrag {
                     pillow,
@@ -291,6 +359,24 @@ pub fn pillow_move(pillow: PillowRef, goal: BedPose, policy: &Policy) -> PillowM
     }
 }
 
+/// The per-pillow report: the pillows in the latest view (an id the tracker lost is the same
+/// pillow under its new id).
+fn report(per: &BTreeMap<u32, PillowProgress>, seen: &[u32]) -> BTreeMap<u32, PillowProgress> {
+    per.iter()
+        .filter(|(id, _)| seen.contains(id))
+        .map(|(id, p)| (*id, p.clone()))
+        .collect()
+}
+
+/// Where a command leaves its pillow's centre.
+fn target_of(a: &Action) -> BedPose {
+    match a {
+        Action::PillowMove(m) => m.target,
+        Action::PillowDrag(d) => d.target,
+        _ => BedPose::new(0.0, 0.0, 0.0),
+    }
+}
+
 /// Estimates from a perceived frame (failed orientation estimates are left out).
 pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
     p.seen
@@ -332,11 +418,14 @@ pub trait TaskObserver: Send {
     fn iteration(
         &mut self,
         _iteration: u32,
+        _frame: &crate::frames::Frame,
         _perceived: &Perceived,
         _estimates: &[Estimate],
         _goals: &[BedPose],
     ) {
     }
+    /// The arm's joints while a command runs (from the edge's joint stream).
+    fn joints(&mut self, _joints: &[f64; 6]) {}
     fn command(&mut self, _action: &Action, _state: &CommandState) {}
     fn progress(&mut self, progress: &TaskProgress);
 }
@@ -354,7 +443,12 @@ pub async fn run_task(
     let mut tracker = Tracker::new(0.10);
     let mut per: BTreeMap<u32, PillowProgress> = BTreeMap::new();
     let mut given_up: Vec<u32> = Vec::new();
+    // pillows whose off-centre grasp was tried once: a drag next time
+    let mut no_offset: Vec<u32> = Vec::new();
     let (mut actions, mut iteration) = (0u32, 0u32);
+    // the most pillows seen at once: fewer later means one was missed, so look again first
+    let (mut most_seen, mut relooks) = (0usize, 0u32);
+    let mut seen_ids: Vec<u32> = Vec::new();
     let robot = link.robot.clone();
     let make =
         |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
@@ -374,7 +468,7 @@ pub async fn run_task(
         let p = make(
             TaskState::Failed(format!("park: {parked:?}")),
             "the arm could not park".into(),
-            &per,
+            &report(&per, &seen_ids),
             0,
             0,
         );
@@ -385,11 +479,12 @@ pub async fn run_task(
         iteration += 1;
         let frame = capture(link.node(), &link.robot, Duration::from_secs(3), 3).await?;
         let perception = Arc::clone(&perception);
-        let perceived = tokio::task::spawn_blocking(move || {
+        let (frame, perceived) = tokio::task::spawn_blocking(move || {
             let mut p = perception
                 .lock()
                 .map_err(|_| "the perception lock is poisoned".to_string())?;
-            p.perceive(&frame).map_err(|e| e.to_string())
+            let perceived = p.perceive(&frame).map_err(|e| e.to_string())?;
+            Ok::<_, String>((frame, perceived))
         })
         .await
         .map_err(|e| TaskError::Perception(e.to_string()))?
@@ -406,7 +501,8 @@ pub async fn run_task(
                 confidence: *confidence,
             })
             .collect();
-        observer.iteration(iteration, &perceived, &estimates, &task.goals);
+        observer.iteration(iteration, &frame, &perceived, &estimates, &task.goals);
+        seen_ids = estimates.iter().map(|e| e.id).collect();
         // pillows seen this time: refresh their estimates; unreachable ones are marked
         for e in &estimates {
             let entry = per.entry(e.id).or_insert(PillowProgress {
@@ -430,7 +526,20 @@ pub async fn run_task(
                 p.outcome = PillowOutcome::GaveUp;
             }
         }
-        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &given_up);
+        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &given_up, &no_offset);
+        if matches!(decision, Decision::Finished | Decision::Stuck)
+            && estimates.len() < most_seen
+            && relooks < 2
+        {
+            relooks += 1;
+            tracing::info!(
+                "{} pillows in view, {most_seen} before: looking again ({relooks}/2)",
+                estimates.len()
+            );
+            continue;
+        }
+        relooks = 0;
+        most_seen = most_seen.max(estimates.len());
         for (e, g) in estimates.iter().zip(&goal_of) {
             if let Some(p) = per.get_mut(&e.id) {
                 p.goal_index = g.map(|g| g as u16);
@@ -447,7 +556,7 @@ pub async fn run_task(
                 let p = make(
                     TaskState::Finished,
                     "every goal has a pillow within ε".into(),
-                    &per,
+                    &report(&per, &seen_ids),
                     iteration,
                     actions,
                 );
@@ -467,7 +576,7 @@ pub async fn run_task(
                     } else {
                         "nothing more can be done: the rest are unreachable or out of actions".into()
                     },
-                    &per,
+                    &report(&per, &seen_ids),
                     iteration,
                     actions,
                 );
@@ -485,7 +594,7 @@ pub async fn run_task(
             let p = make(
                 TaskState::Finished,
                 format!("the task's {} actions are used up", task.max_actions),
-                &per,
+                &report(&per, &seen_ids),
                 iteration,
                 actions,
             );
@@ -496,15 +605,27 @@ pub async fn run_task(
         let p = make(
             TaskState::Running,
             format!("{what} of pillow {pillow} to goal {goal}"),
-            &per,
+            &report(&per, &seen_ids),
             iteration,
             actions,
         );
         observer.progress(&p);
         let shown = action.clone();
+        let joints = link.joints_handle();
         let state = link
-            .run(action, Duration::from_secs(120), |s| observer.command(&shown, s))
+            .run(action, Duration::from_secs(120), |s| {
+                if let Some(j) = joints.lock().ok().and_then(|j| j.clone()) {
+                    observer.joints(&j.joints_rad);
+                }
+                observer.command(&shown, s)
+            })
             .await?;
+        if state == CommandState::Done {
+            tracker.moved(pillow, target_of(&shown));
+        }
+        if matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m != [0.0, 0.0]) {
+            no_offset.push(pillow);
+        }
         match &state {
             CommandState::Done | CommandState::Failed(_) => {
                 actions += 1;
@@ -516,7 +637,7 @@ pub async fn run_task(
                 let p = make(
                     TaskState::Stopped(reason.clone()),
                     format!("{what} aborted: {reason}"),
-                    &per,
+                    &report(&per, &seen_ids),
                     iteration,
                     actions,
                 );
@@ -525,9 +646,20 @@ pub async fn run_task(
             }
             CommandState::Rejected(reason) => {
                 tracing::warn!("{what} of pillow {pillow} rejected: {reason}");
-                // a rejected command counts against the pillow, so it is retried within bounds
-                if let Some(p) = per.get_mut(&pillow) {
-                    p.actions += 1;
+                use pillow_protocol::edge_to_host::RejectReason as R;
+                let off_centre = matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m != [0.0, 0.0]);
+                if off_centre {
+                    no_offset.push(pillow);
+                } else if let Some(p) = per.get_mut(&pillow) {
+                    match reason {
+                        // the arm cannot do it from here: the same command would fail again
+                        R::Kinematics(_) | R::OutsideRegion { .. } | R::BedClearance { .. } => {
+                            p.outcome = PillowOutcome::Unreachable;
+                            given_up.push(pillow);
+                        }
+                        // transient (busy, expired, not ready): retried within the pillow's bound
+                        _ => p.actions += 1,
+                    }
                 }
             }
             _ => {}
@@ -537,5 +669,231 @@ pub async fn run_task(
             // a failed macro ends parked or stopped; park before the next look
             let _ = link.run(Action::Park, Duration::from_secs(60), |_| {}).await;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pillow_protocol::geometry::PolygonInRobot;
+
+    fn rect(x0: f64, x1: f64, y0: f64, y1: f64) -> PolygonInRobot {
+        PolygonInRobot {
+            vertices_m: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
+        }
+    }
+
+    /// R_P: x 0.15..0.42; R_A: x 0.15..0.55 (|y| ≤ 0.3).
+    fn regions() -> Regions {
+        Regions {
+            pillow_height_m: 0.065,
+            resolution_m: 0.01,
+            accessible: vec![rect(0.15, 0.55, -0.3, 0.3)],
+            placeable: vec![rect(0.15, 0.42, -0.3, 0.3)],
+        }
+    }
+
+    fn est(id: u32, x: f64, y: f64, theta: f64) -> Estimate {
+        Estimate {
+            id,
+            pose: BedPose::new(x, y, theta),
+            size: PillowSize {
+                length_m: 0.20,
+                width_m: 0.13,
+                height_m: 0.065,
+            },
+            confidence: 0.9,
+        }
+    }
+
+    fn policy(s: Strategy) -> Policy {
+        Policy::new(s, Tolerance::default())
+    }
+
+    #[test]
+    fn tracker_keeps_ids_and_gives_new_ones() {
+        let mut t = Tracker::new(0.10);
+        let a = t.update(&[BedPose::new(0.3, 0.0, 0.0), BedPose::new(0.3, 0.2, 0.0)]);
+        assert_eq!(a, vec![0, 1]);
+        // listed the other way round, one moved 5 cm: same ids
+        let b = t.update(&[BedPose::new(0.3, 0.25, 0.0), BedPose::new(0.32, 0.0, 0.0)]);
+        assert_eq!(b, vec![1, 0]);
+        // a pillow 30 cm from every previous one is new
+        let c = t.update(&[BedPose::new(0.3, -0.3, 0.0)]);
+        assert_eq!(c, vec![2]);
+        // moved by a command: found at the target, or (a slipped grasp) where it was
+        t.moved(2, BedPose::new(0.3, 0.1, 0.0));
+        assert_eq!(t.update(&[BedPose::new(0.31, 0.1, 0.0)]), vec![2]);
+        t.moved(2, BedPose::new(0.2, -0.2, 0.0));
+        assert_eq!(t.update(&[BedPose::new(0.31, 0.1, 0.0)]), vec![2]);
+    }
+
+    #[test]
+    fn move_in_rp_drag_in_ra_unreachable_beyond() {
+        let goals = [BedPose::new(0.30, 0.15, 0.0)];
+        let r = regions();
+        let (d, _) = decide(
+            &[est(0, 0.25, -0.1, 0.5)],
+            &goals,
+            &r,
+            &policy(Strategy::Paper),
+            &[],
+            &[],
+        );
+        match d {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => {
+                assert_eq!(m.target, goals[0]);
+                assert!(m.via.is_none());
+            }
+            other => panic!("{other:?}"),
+        }
+        let (d, _) = decide(
+            &[est(0, 0.50, 0.0, 0.0)],
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &[],
+            &[],
+        );
+        match d {
+            Decision::Act {
+                action: Action::PillowDrag(dr),
+                ..
+            } => {
+                assert!(r.in_placeable(dr.target.x_m, dr.target.y_m));
+                assert!(dr.target.x_m <= 0.42 - 0.04 + 1e-9 && dr.target.y_m.abs() < 1e-9);
+            }
+            other => panic!("{other:?}"),
+        }
+        let (d, _) = decide(
+            &[est(0, 0.60, 0.0, 0.0)],
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &[],
+            &[],
+        );
+        assert_eq!(d, Decision::Stuck);
+    }
+
+    #[test]
+    fn finished_when_every_goal_is_within_epsilon() {
+        let goals = [BedPose::new(0.30, 0.15, 0.0), BedPose::new(0.30, -0.15, 0.0)];
+        let e = [est(0, 0.31, -0.14, 0.1), est(1, 0.30, 0.17, -0.1)];
+        let (d, goal_of) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        assert_eq!(d, Decision::Finished);
+        assert_eq!(goal_of, vec![Some(1), Some(0)]);
+        // 20° off is not placed
+        let e = [est(0, 0.31, -0.14, 0.35), est(1, 0.30, 0.17, -0.1)];
+        let (d, _) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        assert!(
+            matches!(
+                d,
+                Decision::Act {
+                    pillow: 0,
+                    goal: 1,
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
+    }
+
+    #[test]
+    fn a_blocked_goal_waits_for_the_pillow_on_it() {
+        // pillow 0 belongs at B's spot; pillow 1 lies on pillow 0's goal and must go first
+        let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.30, 0.25, 0.0)];
+        let e = [est(0, 0.20, -0.2, 0.0), est(1, 0.30, 0.02, 1.2)];
+        let (d, goal_of) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        assert_eq!(goal_of, vec![Some(0), Some(1)]);
+        assert!(
+            matches!(
+                d,
+                Decision::Act {
+                    pillow: 1,
+                    goal: 1,
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
+        // given up pillows are skipped
+        let (d, _) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[1], &[]);
+        assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
+    }
+
+    #[test]
+    fn default_fine_moves_overshoot_and_paper_moves_do_not() {
+        let goal = BedPose::new(0.30, 0.10, 0.2);
+        let pillow = PillowRef {
+            id: 0,
+            pose: BedPose::new(0.30, 0.09, 0.1),
+            size: est(0, 0.0, 0.0, 0.0).size,
+        };
+        let m = pillow_move(pillow, goal, &policy(Strategy::Default));
+        let via = m.via.unwrap();
+        assert!((via.y_m - 0.13).abs() < 1e-9 && via.theta_rad > goal.theta_rad);
+        assert!(pillow_move(pillow, goal, &policy(Strategy::Paper)).via.is_none());
+        // a large change needs no overshoot
+        let far = PillowRef {
+            pose: BedPose::new(0.25, -0.1, -0.5),
+            ..pillow
+        };
+        assert!(pillow_move(far, goal, &policy(Strategy::Default)).via.is_none());
+    }
+
+    #[test]
+    fn more_pillows_than_goals_leaves_the_farthest_without_one() {
+        let goals = [BedPose::new(0.30, 0.0, 0.0)];
+        let e = [est(0, 0.25, -0.25, 0.0), est(1, 0.29, 0.03, 0.0)];
+        assert_eq!(
+            assign_goals(&e, &goals, &regions(), Strategy::Default),
+            vec![None, Some(0)]
+        );
+        assert_eq!(
+            assign_goals(&e, &goals, &regions(), Strategy::Paper),
+            vec![None, Some(0)]
+        );
+    }
+
+    #[test]
+    fn default_grasps_the_near_part_of_a_pillow_just_beyond_rp() {
+        let goals = [BedPose::new(0.30, 0.15, 0.0)];
+        let r = regions();
+        let e = [est(0, 0.45, 0.0, 0.0)];
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        match d {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.grasp_offset_m, [-0.045, 0.0]),
+            other => panic!("{other:?}"),
+        }
+        // once tried (or for the paper), a drag
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &[], &[0]);
+        assert!(
+            matches!(
+                d,
+                Decision::Act {
+                    action: Action::PillowDrag(_),
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &[], &[]);
+        assert!(
+            matches!(
+                d,
+                Decision::Act {
+                    action: Action::PillowDrag(_),
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
     }
 }

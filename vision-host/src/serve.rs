@@ -97,12 +97,16 @@ pub struct Publisher {
     pub task_id: u64,
     pub handle: tokio::runtime::Handle,
     pub extra: Option<Box<dyn TaskObserver>>,
+    /// Cleared when the task's final progress goes out, so a task submitted on seeing it is
+    /// not refused as busy.
+    pub busy: Arc<AtomicU64>,
 }
 
 impl TaskObserver for Publisher {
     fn iteration(
         &mut self,
         iteration: u32,
+        frame: &crate::frames::Frame,
         perceived: &Perceived,
         estimates: &[Estimate],
         goals: &[BedPose],
@@ -110,7 +114,7 @@ impl TaskObserver for Publisher {
         let o = Observation {
             task_id: self.task_id,
             iteration,
-            frame_sequence: 0,
+            frame_sequence: frame.sequence,
             pillows: estimates
                 .iter()
                 .zip(perceived.seen.iter().filter(|s| s.fit.is_ok()))
@@ -133,7 +137,13 @@ impl TaskObserver for Publisher {
             tracing::warn!("observation not published: {e}");
         }
         if let Some(x) = self.extra.as_mut() {
-            x.iteration(iteration, perceived, estimates, goals);
+            x.iteration(iteration, frame, perceived, estimates, goals);
+        }
+    }
+
+    fn joints(&mut self, joints: &[f64; 6]) {
+        if let Some(x) = self.extra.as_mut() {
+            x.joints(joints);
         }
     }
 
@@ -145,6 +155,9 @@ impl TaskObserver for Publisher {
     }
 
     fn progress(&mut self, p: &TaskProgress) {
+        if !matches!(p.state, TaskState::Running) {
+            self.busy.store(0, Ordering::SeqCst);
+        }
         tracing::info!(
             "task {} iteration {} ({} actions): {:?} — {}",
             p.task_id,
@@ -214,6 +227,7 @@ pub async fn serve(
                 task_id: task.task_id,
                 handle: tokio::runtime::Handle::current(),
                 extra: extra(),
+                busy: Arc::clone(&busy),
             };
             match run_task(&mut link, Arc::clone(&perception), &task, &mut publisher).await {
                 Ok(end) => tracing::info!("task {} ended: {:?}", task.task_id, end.state),

@@ -19,6 +19,7 @@ fn twin_scenes_read_back_and_export_to_yolo_labels() {
         varied: false,
         viewpoint_jitter: 0.0,
         camera_error_seed: None,
+        arm_parked: false,
         site: "deploy/site.toml".into(),
     };
     for seed in [40u64, 41] {

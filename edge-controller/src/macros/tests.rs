@@ -517,3 +517,38 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn off_centre_move_of_a_pillow_beyond_rp_needs_its_grasp_point_in_rp() {
+    let ws = workspace();
+    // on the robot's axis, just beyond R_P, lying along x: grasp 6 cm nearer the robot
+    let mut x = 0.30;
+    while ws.regions.in_placeable(x, 0.0) {
+        x += 0.005;
+    }
+    let start = BedPose::new(x + 0.02, 0.0, 0.0);
+    assert!(ws.regions.in_accessible(start.x_m, 0.0) && !ws.regions.in_placeable(start.x_m, 0.0));
+    let centred = pillow_move(start, BedPose::new(0.28, 0.05, 0.3));
+    let e = check_action(&Action::PillowMove(centred), ws).unwrap_err();
+    assert!(
+        matches!(&e, RejectReason::OutsideRegion { what, .. } if what == "pillow centre"),
+        "{e:?}"
+    );
+    let off = PillowMove {
+        grasp_offset_m: [-0.06, 0.0],
+        ..centred
+    };
+    check_action(&Action::PillowMove(off), ws).unwrap();
+    let p = plan(&Action::PillowMove(off), PARK, ws).unwrap();
+    check_plan(&p, ws).unwrap();
+    // grasping the far half instead puts the grasp point outside R_P
+    let far = PillowMove {
+        grasp_offset_m: [0.06, 0.0],
+        ..centred
+    };
+    let e = check_action(&Action::PillowMove(far), ws).unwrap_err();
+    assert!(
+        matches!(&e, RejectReason::OutsideRegion { what, .. } if what == "grasp point"),
+        "{e:?}"
+    );
+}

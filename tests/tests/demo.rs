@@ -1,0 +1,476 @@
+//! `pillowctl` against the real binaries, each its own process on loopback: `bench` starts the
+//! whole stack (twin, edge controller, vision host: calibrate, then run), every run ends and the
+//! JSON report parses; `demo --serve` keeps a stack up for the operator commands, where a goal
+//! outside R_P is rejected with a reason naming R_P, a robot that is not alive is refused before
+//! submitting, and Ctrl-C takes every child process down.
+//!
+//! The vision host needs a detector: `models/pillow-yolov4-tiny.onnx`, or the file named by
+//! `PILLOW_MODEL`. Without one these tests say so and pass without running.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use system_tests::{bin, workspace_root};
+
+/// One local stack at a time: each is four processes on a 2-core machine.
+static ONE_STACK: Mutex<()> = Mutex::new(());
+
+fn model() -> Option<PathBuf> {
+    let path = std::env::var_os("PILLOW_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("models/pillow-yolov4-tiny.onnx"));
+    if path.is_file() {
+        Some(path)
+    } else {
+        eprintln!(
+            "SKIPPED: no detector at {} (train one, or set PILLOW_MODEL)",
+            path.display()
+        );
+        None
+    }
+}
+
+/// Builds (when missing) the stack's binaries next to pillowctl and returns pillowctl.
+fn pillowctl() -> PathBuf {
+    for (package, name) in [
+        ("pillow-sim", "pillow-sim"),
+        ("edge-controller", "edge-controller"),
+        ("vision-host", "vision-host"),
+    ] {
+        bin(package, name).unwrap();
+    }
+    bin("pillowctl", "pillowctl").unwrap()
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pillow-systest-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every `*.log` under `dir`, for failure messages.
+fn logs(dir: &Path) -> String {
+    let mut out = String::new();
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let path = e.path();
+            if path.extension().is_some_and(|x| x == "log") {
+                let text = std::fs::read_to_string(&path).unwrap_or_default();
+                let tail: Vec<&str> = text.lines().rev().take(30).collect();
+                out.push_str(&format!("--- {} (end) ---\n", path.display()));
+                for line in tail.iter().rev() {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn bench_runs_every_run_to_its_end_and_writes_json() {
+    let Some(model) = model() else { return };
+    let _one = ONE_STACK.lock().unwrap_or_else(|p| p.into_inner());
+    let exe = pillowctl();
+    let dir = fresh_dir("bench");
+    let json_path = dir.join("bench.json");
+    let started = Instant::now();
+    let out = Command::new(&exe)
+        .args(["bench", "--runs", "2", "--seed", "3", "--run-timeout-s", "300"])
+        .arg("--json")
+        .arg(&json_path)
+        .arg("--work-dir")
+        .arg(&dir)
+        .arg("--model")
+        .arg(&model)
+        .current_dir(workspace_root())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{text}\n{}", logs(&dir));
+    eprintln!(
+        "bench --runs 2 in {:.1} s:\n{text}",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(text.contains("Table 3") && text.contains("s_mean"), "{text}");
+
+    let report = json::parse(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert_eq!(
+        report.get("schema").and_then(json::Value::as_str),
+        Some("pillowctl-bench/1")
+    );
+    let runs = report.get("runs").and_then(json::Value::as_array).unwrap();
+    assert_eq!(runs.len(), 2);
+    for (i, run) in runs.iter().enumerate() {
+        let field = |k: &str| run.get(k).unwrap_or_else(|| panic!("run {i} has no {k}"));
+        assert_eq!(
+            field("ended").as_bool(),
+            Some(true),
+            "run {i} did not end: {text}"
+        );
+        assert_eq!(field("seed").as_f64(), Some(3.0 + i as f64));
+        assert_eq!(field("starts").as_array().map(Vec::len), Some(2));
+        assert_eq!(field("goals").as_array().map(Vec::len), Some(2));
+        assert_eq!(field("scores").as_array().map(Vec::len), Some(2));
+        assert!(field("succeeded").as_bool().is_some());
+        assert!(field("actions").as_f64().is_some());
+    }
+    let summary = report.get("summary").unwrap();
+    let num = |k: &str| summary.get(k).and_then(json::Value::as_f64).unwrap();
+    assert_eq!(num("runs"), 2.0);
+    assert_eq!(num("runs_ended"), 2.0);
+    assert_eq!(num("pillows"), 4.0);
+    let table = summary.get("table3_percent").unwrap();
+    let total: f64 = [
+        "orientation_correct_position_correct",
+        "orientation_correct_position_incorrect",
+        "orientation_incorrect_position_correct",
+        "orientation_incorrect_position_incorrect",
+    ]
+    .iter()
+    .map(|k| table.get(k).and_then(json::Value::as_f64).unwrap())
+    .sum();
+    assert!((total - 100.0).abs() < 1e-6, "Table 3 sums to {total}%");
+    let min = num("s_mean_min");
+    assert!((1.0..=2.0).contains(&min), "s_mean_min {min}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A child interrupted (SIGINT, as Ctrl-C) when dropped, killed if it does not exit.
+struct Interruptible {
+    child: Child,
+}
+
+impl Interruptible {
+    fn interrupt(&mut self) -> Option<i32> {
+        if let Ok(Some(status)) = self.child.try_wait() {
+            return status.code();
+        }
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return status.code();
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        None
+    }
+}
+
+impl Drop for Interruptible {
+    fn drop(&mut self) {
+        self.interrupt();
+    }
+}
+
+fn pids_in(text: &str) -> Vec<u32> {
+    text.lines()
+        .filter_map(|l| {
+            let rest = l.split("(pid ").nth(1)?;
+            rest.split(')').next()?.parse().ok()
+        })
+        .collect()
+}
+
+#[test]
+fn a_goal_outside_rp_is_rejected_with_the_reason() {
+    let Some(model) = model() else { return };
+    let _one = ONE_STACK.lock().unwrap_or_else(|p| p.into_inner());
+    let exe = pillowctl();
+    let dir = fresh_dir("serve");
+    let log = dir.join("pillowctl-demo.log");
+    let out = std::fs::File::create(&log).unwrap();
+    let child = Command::new(&exe)
+        .args(["demo", "--serve"])
+        .arg("--work-dir")
+        .arg(&dir)
+        .arg("--model")
+        .arg(&model)
+        .current_dir(workspace_root())
+        .stdin(Stdio::null())
+        .stdout(out.try_clone().unwrap())
+        .stderr(out)
+        .spawn()
+        .unwrap();
+    let mut demo = Interruptible { child };
+
+    // "stack ready: --connect tcp/127.0.0.1:P --robot demo-1"
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let endpoint = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if let Some(line) = text.lines().find(|l| l.starts_with("stack ready: --connect ")) {
+            break line.split_whitespace().nth(3).unwrap().to_owned();
+        }
+        assert!(
+            matches!(demo.child.try_wait(), Ok(None)),
+            "pillowctl demo --serve exited:\n{text}\n{}",
+            logs(&dir)
+        );
+        assert!(
+            Instant::now() < deadline,
+            "no stack within 300 s:\n{text}\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let run = |args: &[&str]| {
+        let out = Command::new(&exe)
+            .args(args)
+            .args(["--connect", &endpoint])
+            .current_dir(workspace_root())
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        (out.status.code(), text)
+    };
+
+    let goals = dir.join("goals.toml");
+    std::fs::write(
+        &goals,
+        "[[goal]]\nx_m = 0.30\ny_m = -0.10\ntheta_deg = 0\n\n[[goal]]\nx_m = 0.90\ny_m = 0.50\ntheta_deg = 0\n",
+    )
+    .unwrap();
+    let goals = goals.to_str().unwrap();
+    let (code, text) = run(&["task", "submit", "--robot", "demo-1", "--goals", goals]);
+    assert_eq!(code, Some(2), "{text}\n{}", logs(&dir));
+    assert!(
+        text.contains("rejected") && text.contains("R_P") && text.contains("goal 1"),
+        "{text}"
+    );
+
+    // a robot that is not alive: refused by pillowctl, before any host sees the task
+    let (code, text) = run(&[
+        "task", "submit", "--robot", "nobody-1", "--goals", goals, "--wait-s", "2",
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("not alive") && text.contains("pillow/nobody-1/alive/edge"),
+        "{text}"
+    );
+
+    let (code, text) = run(&["status", "--robot", "demo-1"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("edge:      alive") && text.contains("owner:     vision-host"),
+        "{text}"
+    );
+
+    // Ctrl-C: pillowctl ends and takes the stack down with it
+    let pids = pids_in(&std::fs::read_to_string(&log).unwrap_or_default());
+    assert_eq!(pids.len(), 3, "the demo lists its processes");
+    assert_eq!(demo.interrupt(), Some(130));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while pids.iter().any(|p| Path::new(&format!("/proc/{p}")).exists()) {
+        assert!(Instant::now() < deadline, "children {pids:?} outlived pillowctl");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A minimal JSON reader, enough to check the bench's report (this crate has no JSON library).
+mod json {
+    #[derive(Debug, Clone, PartialEq)]
+    pub enum Value {
+        Null,
+        Bool(bool),
+        Number(f64),
+        String(String),
+        Array(Vec<Value>),
+        Object(Vec<(String, Value)>),
+    }
+
+    impl Value {
+        pub fn get(&self, key: &str) -> Option<&Value> {
+            match self {
+                Value::Object(fields) => fields.iter().find(|(k, _)| k == key).map(|(_, v)| v),
+                _ => None,
+            }
+        }
+        pub fn as_str(&self) -> Option<&str> {
+            match self {
+                Value::String(s) => Some(s),
+                _ => None,
+            }
+        }
+        pub fn as_f64(&self) -> Option<f64> {
+            match self {
+                Value::Number(n) => Some(*n),
+                _ => None,
+            }
+        }
+        pub fn as_bool(&self) -> Option<bool> {
+            match self {
+                Value::Bool(b) => Some(*b),
+                _ => None,
+            }
+        }
+        pub fn as_array(&self) -> Option<&Vec<Value>> {
+            match self {
+                Value::Array(a) => Some(a),
+                _ => None,
+            }
+        }
+    }
+
+    pub fn parse(text: &str) -> Result<Value, String> {
+        let chars: Vec<char> = text.chars().collect();
+        let mut at = 0;
+        let v = value(&chars, &mut at)?;
+        skip_ws(&chars, &mut at);
+        if at != chars.len() {
+            return Err(format!("trailing characters at {at}"));
+        }
+        Ok(v)
+    }
+
+    fn skip_ws(c: &[char], at: &mut usize) {
+        while c.get(*at).is_some_and(|x| x.is_whitespace()) {
+            *at += 1;
+        }
+    }
+
+    fn expect(c: &[char], at: &mut usize, want: char) -> Result<(), String> {
+        skip_ws(c, at);
+        if c.get(*at) == Some(&want) {
+            *at += 1;
+            Ok(())
+        } else {
+            Err(format!("expected {want:?} at {at}"))
+        }
+    }
+
+    fn value(c: &[char], at: &mut usize) -> Result<Value, String> {
+        skip_ws(c, at);
+        match c.get(*at) {
+            Some('{') => {
+                *at += 1;
+                let mut fields = Vec::new();
+                skip_ws(c, at);
+                if c.get(*at) == Some(&'}') {
+                    *at += 1;
+                    return Ok(Value::Object(fields));
+                }
+                loop {
+                    skip_ws(c, at);
+                    let Value::String(key) = value(c, at)? else {
+                        return Err(format!("object key expected at {at}"));
+                    };
+                    expect(c, at, ':')?;
+                    fields.push((key, value(c, at)?));
+                    skip_ws(c, at);
+                    match c.get(*at) {
+                        Some(',') => *at += 1,
+                        Some('}') => {
+                            *at += 1;
+                            return Ok(Value::Object(fields));
+                        }
+                        _ => return Err(format!("expected , or }} at {at}")),
+                    }
+                }
+            }
+            Some('[') => {
+                *at += 1;
+                let mut items = Vec::new();
+                skip_ws(c, at);
+                if c.get(*at) == Some(&']') {
+                    *at += 1;
+                    return Ok(Value::Array(items));
+                }
+                loop {
+                    items.push(value(c, at)?);
+                    skip_ws(c, at);
+                    match c.get(*at) {
+                        Some(',') => *at += 1,
+                        Some(']') => {
+                            *at += 1;
+                            return Ok(Value::Array(items));
+                        }
+                        _ => return Err(format!("expected , or ] at {at}")),
+                    }
+                }
+            }
+            Some('"') => {
+                *at += 1;
+                let mut s = String::new();
+                loop {
+                    match c.get(*at) {
+                        None => return Err("unterminated string".into()),
+                        Some('"') => {
+                            *at += 1;
+                            return Ok(Value::String(s));
+                        }
+                        Some('\\') => {
+                            let e = c.get(*at + 1).ok_or("unterminated escape")?;
+                            *at += 2;
+                            match e {
+                                'n' => s.push('\n'),
+                                't' => s.push('\t'),
+                                'r' => s.push('\r'),
+                                'b' => s.push('\u{8}'),
+                                'f' => s.push('\u{c}'),
+                                'u' => {
+                                    let hex: String =
+                                        c.get(*at..*at + 4).ok_or("short \\u")?.iter().collect();
+                                    let code = u32::from_str_radix(&hex, 16).map_err(|e| e.to_string())?;
+                                    s.push(char::from_u32(code).unwrap_or('\u{fffd}'));
+                                    *at += 4;
+                                }
+                                other => s.push(*other),
+                            }
+                        }
+                        Some(ch) => {
+                            s.push(*ch);
+                            *at += 1;
+                        }
+                    }
+                }
+            }
+            Some('t') | Some('f') | Some('n') => {
+                for (word, v) in [
+                    ("true", Value::Bool(true)),
+                    ("false", Value::Bool(false)),
+                    ("null", Value::Null),
+                ] {
+                    let w: Vec<char> = word.chars().collect();
+                    if c.get(*at..*at + w.len()) == Some(&w[..]) {
+                        *at += w.len();
+                        return Ok(v);
+                    }
+                }
+                Err(format!("bad literal at {at}"))
+            }
+            Some(_) => {
+                let start = *at;
+                while c
+                    .get(*at)
+                    .is_some_and(|x| x.is_ascii_digit() || matches!(x, '-' | '+' | '.' | 'e' | 'E'))
+                {
+                    *at += 1;
+                }
+                let n: String = c[start..*at].iter().collect();
+                n.parse::<f64>()
+                    .map(Value::Number)
+                    .map_err(|e| format!("bad number {n:?} at {start}: {e}"))
+            }
+            None => Err("unexpected end".into()),
+        }
+    }
+
+    #[test]
+    fn reads_what_serde_json_writes() {
+        let v = parse(r#" {"a": [1, -2.5e1, true, null, "x\"\u00e9"], "b": {}, "c": []} "#).unwrap();
+        let a = v.get("a").and_then(Value::as_array).unwrap();
+        assert_eq!(a[1].as_f64(), Some(-25.0));
+        assert_eq!(a[4].as_str(), Some("x\"é"));
+        assert!(parse("{\"a\": 1,}").is_err());
+        assert!(parse("[1] x").is_err());
+    }
+}
