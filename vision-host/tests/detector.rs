@@ -255,3 +255,71 @@ fn corrupt_and_mismatched_models_are_errors_naming_the_file() {
         );
     }
 }
+
+fn read_png_rgb(path: &Path) -> (Vec<u8>, usize, usize) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    (buf, info.width as usize, info.height as usize)
+}
+
+/// The shipped detector (models/pillow-yolov4-tiny.onnx) on committed R2O images of held-out
+/// test scenes (clutter, 2-4 pillows): every labelled pillow found with IoU ≥ 0.75 at the
+/// paper's 0.6 threshold, nothing else reported.
+#[test]
+fn the_shipped_model_finds_the_pillows_in_the_fixture_images() {
+    let model = repo().join("models/pillow-yolov4-tiny.onnx");
+    let mut d = Detector::load(runtime(), &model, 1).unwrap();
+    assert_eq!(d.classes, vec!["pillow".to_string()]);
+    assert_eq!((d.input_w, d.input_h), (224, 160));
+    assert!(matches!(&d.layout, Layout::Heads { heads, .. } if heads.len() == 2));
+    let dir = repo().join("vision-host/tests/fixtures/r2o");
+    let mut images: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    images.sort();
+    assert_eq!(images.len(), 3);
+    let mut found = 0;
+    for path in images {
+        let (rgb, w, h) = read_png_rgb(&path);
+        let labels = std::fs::read_to_string(path.with_extension("txt")).unwrap();
+        let truth: Vec<vision_host::detector::Detection> = labels
+            .lines()
+            .map(|l| {
+                let v: Vec<f32> = l.split_whitespace().skip(1).map(|t| t.parse().unwrap()).collect();
+                vision_host::detector::Detection {
+                    class_id: 0,
+                    confidence: 1.0,
+                    cx_px: v[0] * w as f32,
+                    cy_px: v[1] * h as f32,
+                    w_px: v[2] * w as f32,
+                    h_px: v[3] * h as f32,
+                }
+            })
+            .collect();
+        let dets = d.detect(&rgb, w, h).unwrap();
+        for t in &truth {
+            let best = dets.iter().map(|x| x.iou(t)).fold(0.0f32, f32::max);
+            assert!(
+                best >= 0.75,
+                "{}: a pillow found with IoU {best:.2} only: {dets:?}",
+                path.display()
+            );
+            found += 1;
+        }
+        assert_eq!(
+            dets.len(),
+            truth.len(),
+            "{}: {dets:?} for {truth:?}",
+            path.display()
+        );
+        assert!(dets.iter().all(|x| x.confidence >= 0.6));
+    }
+    assert_eq!(found, 10);
+}
