@@ -116,12 +116,17 @@ fn validate_kind(k: &PillowKind, i: usize) -> Result<(), ScenarioError> {
 
 /// Draws a pose uniform (by area) over the cells of `region` and uniform in angle, whose
 /// footprint lies on the bed and clears `taken`.
+/// Goals are drawn this far inside R_P (along x and y), so that a host checking them against the
+/// edge controller's coarser R_P (2 cm cells) accepts them.
+pub const GOAL_MARGIN_M: f64 = 0.02;
+
 fn sample(
     rng: &mut ChaCha8Rng,
     region: &niryo_one::regions::RegionGrid,
     bed: &Bed,
     kind: &PillowKind,
     taken: &[(BedPose, PillowKind)],
+    margin_m: f64,
 ) -> Option<BedPose> {
     let corners = BedGeometry::from(bed).corners_in_robot();
     let (xs, ys): (Vec<f64>, Vec<f64>) = corners.iter().map(|c| (c[0], c[1])).unzip();
@@ -139,10 +144,16 @@ fn sample(
             rng.gen_range(y0..y1),
             rng.gen_range(-FRAC_PI_2..FRAC_PI_2),
         );
-        if region.contains(pose.x_m, pose.y_m)
-            && on_bed(&pose, kind, bed)
-            && taken.iter().all(|(p, k)| !overlap(&pose, kind, p, k))
-        {
+        let inside = [
+            (0.0, 0.0),
+            (margin_m, 0.0),
+            (-margin_m, 0.0),
+            (0.0, margin_m),
+            (0.0, -margin_m),
+        ]
+        .iter()
+        .all(|(dx, dy)| region.contains(pose.x_m + dx, pose.y_m + dy));
+        if inside && on_bed(&pose, kind, bed) && taken.iter().all(|(p, k)| !overlap(&pose, kind, p, k)) {
             return Some(pose);
         }
     }
@@ -224,19 +235,21 @@ pub fn plan(
             let mut goals: Vec<(BedPose, PillowKind)> = Vec::new();
             for (i, kind) in kinds.iter().enumerate() {
                 let regions = regions_by_height(kind.size.height_m)?;
-                let s = sample(&mut rng, &regions.accessible, bed, kind, &starts).ok_or_else(|| {
+                let s = sample(&mut rng, &regions.accessible, bed, kind, &starts, 0.0).ok_or_else(|| {
                     err(
                         "pillows",
                         format!("no room for start {i} in R_A after {MAX_TRIES} draws"),
                     )
                 })?;
                 starts.push((s, kind.clone()));
-                let g = sample(&mut rng, &regions.placeable, bed, kind, &goals).ok_or_else(|| {
-                    err(
-                        "pillows",
-                        format!("no room for goal {i} in R_P after {MAX_TRIES} draws"),
-                    )
-                })?;
+                let g = sample(&mut rng, &regions.placeable, bed, kind, &goals, GOAL_MARGIN_M).ok_or_else(
+                    || {
+                        err(
+                            "pillows",
+                            format!("no room for goal {i} in R_P after {MAX_TRIES} draws"),
+                        )
+                    },
+                )?;
                 goals.push((g, kind.clone()));
             }
             Ok(Layout {
@@ -370,6 +383,17 @@ mod tests {
         for (s, g) in a.starts.iter().zip(&a.goals) {
             assert!(r.accessible.contains(s.x_m, s.y_m));
             assert!(r.placeable.contains(g.x_m, g.y_m));
+            for (dx, dy) in [
+                (GOAL_MARGIN_M, 0.0),
+                (-GOAL_MARGIN_M, 0.0),
+                (0.0, GOAL_MARGIN_M),
+                (0.0, -GOAL_MARGIN_M),
+            ] {
+                assert!(
+                    r.placeable.contains(g.x_m + dx, g.y_m + dy),
+                    "goal {g:?} within the margin"
+                );
+            }
         }
         assert!(!overlap(&a.starts[0], &a.kinds[0], &a.starts[1], &a.kinds[1]));
         assert!(!overlap(&a.goals[0], &a.kinds[0], &a.goals[1], &a.kinds[1]));
