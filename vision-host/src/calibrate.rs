@@ -45,7 +45,7 @@ pub enum CalibrateError {
     #[error(transparent)]
     Frame(#[from] crate::frames::FrameError),
     #[error(
-        "{0}; points: {1}. Check that the marker on the gripper is visible to the camera and lit, or add points (--points)"
+        "{0}; points: {1}. Check that the marker on the gripper is visible to the camera and lit, and that the edge accepted the point moves (see the points above)"
     )]
     Solve(crate::calibration::CalibrationError, String),
 }

@@ -383,7 +383,7 @@ fn main() -> anyhow::Result<()> {
                 "calibrate first: `vision-host calibrate --out FILE`, then pass --calibration FILE"
                     .to_string()
             })?;
-            // the orientation method follows each task's strategy; the default here
+            // the orientation method is set per task from its strategy (placement::run_task)
             let perception = perception(&model, Method::Default, pose)?;
             let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
             rt.block_on(async move {

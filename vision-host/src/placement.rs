@@ -479,10 +479,16 @@ pub async fn run_task(
         iteration += 1;
         let frame = capture(link.node(), &link.robot, Duration::from_secs(3), 3).await?;
         let perception = Arc::clone(&perception);
+        let method = match task.strategy {
+            Strategy::Paper => crate::orientation::Method::Paper,
+            Strategy::Default => crate::orientation::Method::Default,
+        };
         let (frame, perceived) = tokio::task::spawn_blocking(move || {
             let mut p = perception
                 .lock()
                 .map_err(|_| "the perception lock is poisoned".to_string())?;
+            // the paper's strategy uses its OE-CV orientation, ours the default estimator
+            p.method = method;
             let perceived = p.perceive(&frame).map_err(|e| e.to_string())?;
             Ok::<_, String>((frame, perceived))
         })
