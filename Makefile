@@ -4,6 +4,8 @@ SHELL := /bin/bash
 
 ORT_DYLIB_PATH ?= $(firstword $(wildcard $(CURDIR)/.venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.*))
 export ORT_DYLIB_PATH
+# Incremental caches only pay off when editing; in `make test` they are gigabytes of disk.
+test: export CARGO_INCREMENTAL = 0
 
 .PHONY: help setup test check fmt bench train demo
 
