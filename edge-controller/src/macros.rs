@@ -11,10 +11,13 @@
 //!   the two equivalent angles unless only the longer one keeps joint 6 inside its limits. The
 //!   fingers close across the pillow (finger yaw = pillow angle + π/2).
 //! - **Pillow Drag** ([`Action::PillowDrag`]): open, come down beside the pillow on the robot's
-//!   side, reach its near side horizontally (or tilted, the first of `side_pitches_rad` that
-//!   works) along the direction from the robot base to the pillow, close on the side fabric
-//!   ~1.25 cm inside the near edge at mid-height, pull so the centre moves to the target at
-//!   constant height and orientation, open, retreat, park.
+//!   side, reach the middle of an edge that faces the robot square to that edge (or, if no
+//!   such approach is reachable, along the line from the robot base through the centre),
+//!   horizontally or tilted (the first of `side_pitches_rad` that works), close on the side
+//!   fabric ~1.25 cm inside that edge at mid-height, pull so the centre moves to the target at
+//!   constant height and orientation, open, retreat, park. (Reaching in along the base line
+//!   from the pillow's *extent* on that line put the fingers outside an oblique pillow's
+//!   outline: they closed on nothing.)
 //! - **Point move**: the gripper's grasp point (the marker) to a point above the bed, pointing
 //!   down; it *stays* there so the camera can see the marker (calibration); Park afterwards.
 //! - **Park**: the arm leaning back with the forearm up, out of the camera's view of the bed.
@@ -31,7 +34,7 @@ use nalgebra::{Point3, Rotation3, Vector3};
 use niryo_one::kinematics::{JointLimits, Joints, forward, ik_grasp, side_rotation, top_down_rotation};
 use niryo_one::tool::Tool;
 use pillow_protocol::edge_to_host::RejectReason;
-use pillow_protocol::geometry::{BedPose, half_turn_difference_rad};
+use pillow_protocol::geometry::{BedPose, PillowSize, half_turn_difference_rad};
 use pillow_protocol::host_to_edge::{Action, PillowDrag, PillowMove, PointMove};
 use pillow_protocol::site::Bed;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_8, PI};
@@ -514,94 +517,131 @@ struct DragWaypoints {
     retreat: Joints,
 }
 
-fn plan_pillow_drag(d: &PillowDrag, current: Joints, ws: &Workspace) -> Result<Plan, RejectReason> {
-    let mp = &ws.macros;
-    let c = d.pillow.pose;
-    let size = d.pillow.size;
+/// Where a side grasp for a drag can reach the pillow: the approach direction (yaw, robot
+/// frame) and the grasp point ~`inset` inside the edge it crosses, at the grasp height. First
+/// the middle of each edge that faces the robot, approached square to that edge (the fingers,
+/// closing along it, gather fabric over their whole width); last the line from the robot base
+/// through the centre, reaching in from where it crosses the pillow's outline. Nearest to the
+/// robot's line first.
+fn drag_approaches(c: &BedPose, size: &PillowSize, inset_m: f64) -> Vec<(f64, f64, f64)> {
     let radius = c.x_m.hypot(c.y_m);
     let (ux, uy) = if radius > 1e-9 {
         (c.x_m / radius, c.y_m / radius)
     } else {
         (1.0, 0.0)
     };
-    let approach_yaw = uy.atan2(ux);
-    // The pillow's extent along the approach: the near edge is this far from its centre.
-    let relative = c.theta_rad - approach_yaw;
-    let half_extent =
-        (size.length_m / 2.0 * relative.cos()).abs() + (size.width_m / 2.0 * relative.sin()).abs();
-    let reach_in = (half_extent - mp.drag_edge_inset_m).max(0.0);
-    let (gx, gy) = (c.x_m - ux * reach_in, c.y_m - uy * reach_in);
+    let (s, co) = c.theta_rad.sin_cos();
+    // the outward normals of the four edges and their distance from the centre
+    let edges = [
+        ((co, s), size.length_m / 2.0),
+        ((-co, -s), size.length_m / 2.0),
+        ((-s, co), size.width_m / 2.0),
+        ((s, -co), size.width_m / 2.0),
+    ];
+    let mut facing: Vec<(f64, (f64, f64), f64)> = edges
+        .iter()
+        .map(|&(n, half)| (-(n.0 * ux + n.1 * uy), n, half))
+        .filter(|(towards_robot, _, _)| *towards_robot > 0.25)
+        .collect();
+    facing.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut out: Vec<(f64, f64, f64)> = facing
+        .into_iter()
+        .map(|(_, n, half)| {
+            let reach = (half - inset_m).max(0.0);
+            ((-n.1).atan2(-n.0), c.x_m + n.0 * reach, c.y_m + n.1 * reach)
+        })
+        .collect();
+    // along the robot's line: the ray from the centre towards the base leaves the outline here
+    let along = (ux * co + uy * s).abs();
+    let across = (-ux * s + uy * co).abs();
+    let exit = [(size.length_m / 2.0, along), (size.width_m / 2.0, across)]
+        .iter()
+        .filter(|(_, d)| *d > 1e-9)
+        .map(|(half, d)| half / d)
+        .fold(f64::INFINITY, f64::min);
+    let reach = (exit - inset_m).max(0.0);
+    out.push((uy.atan2(ux), c.x_m - ux * reach, c.y_m - uy * reach));
+    out
+}
+
+fn plan_pillow_drag(d: &PillowDrag, current: Joints, ws: &Workspace) -> Result<Plan, RejectReason> {
+    let mp = &ws.macros;
+    let c = d.pillow.pose;
+    let size = d.pillow.size;
     let z = ws.bed.top_z_m + mp.side_grasp_height_m.max(size.height_m / 2.0);
     let (dx, dy) = (d.target.x_m - c.x_m, d.target.y_m - c.y_m);
     let standoff = mp.drag_standoff_m;
-    let beside = Point3::new(gx - ux * standoff, gy - uy * standoff, z);
-    let above = Point3::new(beside.x, beside.y, z + mp.approach_clearance_m);
-    let grasp = Point3::new(gx, gy, z);
-    let (ex, ey) = (gx + dx, gy + dy);
-    let retreat = Point3::new(
-        ex - ux * standoff,
-        ey - uy * standoff,
-        z + mp.approach_clearance_m,
-    );
     let n = steps_for(dx.hypot(dy), 0.0, mp);
 
     let mut b = Builder::new(ws, current);
     b.lift_if_below(ws.safety.bed_clearance_m)?;
     b.push_gripper("open the gripper", GripperAction::Open);
     let mut last_error = None;
-    for pitch in &mp.side_pitches_rad {
-        let base = side_rotation(approach_yaw, *pitch);
-        let flipped = base * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
-        let mut options: Vec<(Rotation3<f64>, Joints)> = Vec::new();
-        for rotation in [base, flipped] {
-            match solve(ws, "above the pillow's near side", above, &rotation, &b.last) {
-                Ok(q) => options.push((rotation, q)),
-                Err(e) => last_error = Some(e),
+    for (approach_yaw, gx, gy) in drag_approaches(&c, &size, mp.drag_edge_inset_m) {
+        let (ux, uy) = (approach_yaw.cos(), approach_yaw.sin());
+        let beside = Point3::new(gx - ux * standoff, gy - uy * standoff, z);
+        let above = Point3::new(beside.x, beside.y, z + mp.approach_clearance_m);
+        let grasp = Point3::new(gx, gy, z);
+        let (ex, ey) = (gx + dx, gy + dy);
+        let retreat = Point3::new(
+            ex - ux * standoff,
+            ey - uy * standoff,
+            z + mp.approach_clearance_m,
+        );
+        for pitch in &mp.side_pitches_rad {
+            let base = side_rotation(approach_yaw, *pitch);
+            let flipped = base * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
+            let mut options: Vec<(Rotation3<f64>, Joints)> = Vec::new();
+            for rotation in [base, flipped] {
+                match solve(ws, "above the pillow's near side", above, &rotation, &b.last) {
+                    Ok(q) => options.push((rotation, q)),
+                    Err(e) => last_error = Some(e),
+                }
             }
-        }
-        options.sort_by(|x, y| x.1.distance_rad(&current).total_cmp(&y.1.distance_rad(&current)));
-        for (rotation, above_q) in options {
-            let attempt = (|| -> Result<DragWaypoints, RejectReason> {
-                let beside_q = solve(ws, "beside the pillow", beside, &rotation, &above_q)?;
-                check_step("beside the pillow", &above_q, &beside_q, mp.max_joint_step_rad)?;
-                let grasp_q = solve(ws, "reach the near side", grasp, &rotation, &beside_q)?;
-                check_step("reach the near side", &beside_q, &grasp_q, mp.max_joint_step_rad)?;
-                let mut pull = Vec::new();
-                let mut previous = grasp_q;
-                for k in 1..=n {
-                    let t = k as f64 / n as f64;
-                    let what = format!("pull towards the robot {k}/{n}");
-                    let point = Point3::new(gx + t * dx, gy + t * dy, z);
-                    let q = solve(ws, &what, point, &rotation, &previous)?;
-                    check_step(&what, &previous, &q, mp.max_joint_step_rad)?;
-                    pull.push((what, q));
-                    previous = q;
-                }
-                let retreat_q = solve(ws, "retreat", retreat, &rotation, &previous)?;
-                check_step("retreat", &previous, &retreat_q, mp.max_joint_step_rad)?;
-                Ok(DragWaypoints {
-                    above: above_q,
-                    beside: beside_q,
-                    grasp: grasp_q,
-                    pull,
-                    retreat: retreat_q,
-                })
-            })();
-            match attempt {
-                Ok(w) => {
-                    b.transit("above the pillow's near side", w.above)?;
-                    b.push_move("lower beside the pillow", w.beside, Clearance::Grasp);
-                    b.push_move("reach the pillow's near side", w.grasp, Clearance::Grasp);
-                    b.push_gripper("close on the side fabric", GripperAction::Close);
-                    for (what, q) in w.pull {
-                        b.push_move(what, q, Clearance::Grasp);
+            options.sort_by(|x, y| x.1.distance_rad(&current).total_cmp(&y.1.distance_rad(&current)));
+            for (rotation, above_q) in options {
+                let attempt = (|| -> Result<DragWaypoints, RejectReason> {
+                    let beside_q = solve(ws, "beside the pillow", beside, &rotation, &above_q)?;
+                    check_step("beside the pillow", &above_q, &beside_q, mp.max_joint_step_rad)?;
+                    let grasp_q = solve(ws, "reach the near side", grasp, &rotation, &beside_q)?;
+                    check_step("reach the near side", &beside_q, &grasp_q, mp.max_joint_step_rad)?;
+                    let mut pull = Vec::new();
+                    let mut previous = grasp_q;
+                    for k in 1..=n {
+                        let t = k as f64 / n as f64;
+                        let what = format!("pull towards the robot {k}/{n}");
+                        let point = Point3::new(gx + t * dx, gy + t * dy, z);
+                        let q = solve(ws, &what, point, &rotation, &previous)?;
+                        check_step(&what, &previous, &q, mp.max_joint_step_rad)?;
+                        pull.push((what, q));
+                        previous = q;
                     }
-                    b.push_gripper("release", GripperAction::Open);
-                    b.push_move("retreat", w.retreat, Clearance::Grasp);
-                    b.transit("park", ws.macros.park)?;
-                    return Ok(b.finish(d.speed_percent));
+                    let retreat_q = solve(ws, "retreat", retreat, &rotation, &previous)?;
+                    check_step("retreat", &previous, &retreat_q, mp.max_joint_step_rad)?;
+                    Ok(DragWaypoints {
+                        above: above_q,
+                        beside: beside_q,
+                        grasp: grasp_q,
+                        pull,
+                        retreat: retreat_q,
+                    })
+                })();
+                match attempt {
+                    Ok(w) => {
+                        b.transit("above the pillow's near side", w.above)?;
+                        b.push_move("lower beside the pillow", w.beside, Clearance::Grasp);
+                        b.push_move("reach the pillow's near side", w.grasp, Clearance::Grasp);
+                        b.push_gripper("close on the side fabric", GripperAction::Close);
+                        for (what, q) in w.pull {
+                            b.push_move(what, q, Clearance::Grasp);
+                        }
+                        b.push_gripper("release", GripperAction::Open);
+                        b.push_move("retreat", w.retreat, Clearance::Grasp);
+                        b.transit("park", ws.macros.park)?;
+                        return Ok(b.finish(d.speed_percent));
+                    }
+                    Err(e) => last_error = Some(e),
                 }
-                Err(e) => last_error = Some(e),
             }
         }
     }

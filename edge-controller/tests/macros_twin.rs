@@ -118,3 +118,102 @@ async fn pillow_drag_on_the_twin_lands_within_epsilon() {
     )
     .await;
 }
+
+/// Pulls each start radially into R_P, 3 cm inside its boundary (as the host's `drag_target`).
+fn radial_target(pose: &BedPose, regions: &EdgeRegions) -> Option<BedPose> {
+    let r0 = pose.x_m.hypot(pose.y_m);
+    let (ux, uy) = (pose.x_m / r0, pose.y_m / r0);
+    let mut r = r0;
+    while r > 0.05 {
+        if regions.in_placeable(ux * r, uy * r) {
+            let t = r - 0.03;
+            return regions
+                .in_placeable(ux * t, uy * t)
+                .then(|| BedPose::new(ux * t, uy * t, pose.theta_rad));
+        }
+        r -= 0.005;
+    }
+    None
+}
+
+/// The edge's Pillow Drag plan for pillows all over R_A \ R_P, at orientations every 30°,
+/// executed step by step on the twin's arm and physics in-process (no servers, so a sweep
+/// stays fast): every one must end within ε of its target. Before the fix, pillows oblique to
+/// the line from the base (e.g. 60° on the axis, 90° off it) got the fingers outside their
+/// outline: 44 of these 72 drags closed on nothing.
+/// `cargo test -p edge-controller --release --test tests drag_sweep -- --nocapture` prints each.
+#[test]
+fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
+    use edge_controller::driver::GripperAction;
+    use edge_controller::macros::{MacroParams, StepKind, Workspace, plan};
+    use edge_controller::safety::SafetyParams;
+    use pillow_protocol::sim::PillowKind;
+    use pillow_sim::experiments::Bench;
+    use pillow_sim::params::PhysicsParams;
+
+    let site = Site::paper_default();
+    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
+    let ws = Workspace::new(
+        site.bed.clone(),
+        Tool::Gripper1,
+        regions,
+        MacroParams::default(),
+        SafetyParams::default(),
+    )
+    .unwrap();
+    let mut misses = Vec::new();
+    let mut total = 0;
+    for y in [-0.30, -0.2, -0.1, 0.0, 0.1, 0.2, 0.30] {
+        for x in [0.44, 0.50] {
+            if !ws.regions.in_accessible(x, y) || ws.regions.in_placeable(x, y) {
+                continue;
+            }
+            for a in [0.0f64, 30.0, 60.0, 90.0, 120.0, 150.0] {
+                let start = BedPose::new(x, y, a.to_radians());
+                let mut bench = Bench::new(
+                    &site,
+                    PhysicsParams::default(),
+                    start,
+                    &PillowKind::paper_orange(),
+                );
+                bench.arm = Arm::ready(ArmConfig::default(), PARK);
+                let truth = bench.pose();
+                let target = radial_target(&truth, &ws.regions).expect("a target in R_P");
+                let action = Action::PillowDrag(PillowDrag {
+                    pillow: orange(truth),
+                    target,
+                    speed_percent: 40,
+                });
+                let p = plan(&action, PARK, &ws).unwrap_or_else(|e| panic!("{start:?}: {e:?}"));
+                for step in &p.steps {
+                    match &step.kind {
+                        StepKind::Move { target, .. } => bench.go_to(*target),
+                        StepKind::Gripper(g) => bench.gripper(matches!(g, GripperAction::Close)),
+                    }
+                    .unwrap_or_else(|e| panic!("{start:?} at {}: {e}", step.what));
+                }
+                bench.world.settle(3.0);
+                let end = bench.pose();
+                let ok = Tolerance::default().accepts(&end, &target);
+                total += 1;
+                eprintln!(
+                    "{x:.2} {y:+.2} {a:5.0}°: {} moved {:.3} m; {:.3} m / {:.1}° from the target; {:?}",
+                    if ok { "ok  " } else { "MISS" },
+                    end.distance_m(&truth),
+                    end.distance_m(&target),
+                    end.angle_error_rad(&target).to_degrees(),
+                    bench.events
+                );
+                if !ok {
+                    misses.push((start, end, bench.events.clone()));
+                }
+            }
+        }
+    }
+    assert!(total >= 60, "the sweep covers R_A \\ R_P ({total} starts)");
+    assert!(
+        misses.is_empty(),
+        "{} of {total} drags missed: {misses:?}",
+        misses.len()
+    );
+}

@@ -67,7 +67,8 @@ impl Bench {
         Err(BenchError::Arm(Outcome::Timeout))
     }
 
-    fn go_to(&mut self, q: Joints) -> Result<(), BenchError> {
+    /// A joint move, stepped with the world to its end.
+    pub fn go_to(&mut self, q: Joints) -> Result<(), BenchError> {
         let started = self.arm.start_move(Origin::Modbus, q);
         self.run(started)
     }
@@ -101,7 +102,8 @@ impl Bench {
         Err(last_err)
     }
 
-    fn gripper(&mut self, close: bool) -> Result<(), BenchError> {
+    /// Closes or opens the gripper (as the robot's Modbus command does), stepped to its end.
+    pub fn gripper(&mut self, close: bool) -> Result<(), BenchError> {
         let started = self.arm.start_gripper(Origin::Modbus, Tool::Gripper1, close, 500);
         self.run(started)
     }
