@@ -24,7 +24,10 @@
 //! direction with at least one of `side_pitches_rad`. So R_P ⊆ R_A by construction.
 //!
 //! Where to grasp for a drag is a choice: the paper reaches the pillow "from the side" with the
-//! gripper pointing away from the robot. Grasping the near side (the default, −6.5 cm) gives
+//! gripper pointing away from the robot. Grasping the near side (the default, −5.25 cm: where
+//! the edge controller's drag closes, 1.25 cm inside the near edge of a pillow whose long side
+//! faces the robot; until 2026-12-15 this was −6.5 cm, the edge itself, so R_A held starts the
+//! drag could not reach) gives
 //! R_A ⊋ R_P; grasping the far edge (+half the length) gives R_A = R_P on the paper's bed,
 //! because the side grasp reaches only about as far beyond the wrist as the far edge is beyond
 //! the centre.
@@ -130,13 +133,14 @@ pub struct RegionParams {
 
 impl RegionParams {
     /// Values for the paper's 2:5-scale set-up (pillows 13 × 20 × 6.5 cm): grasped 1.5 cm below
-    /// the top, hovered 5 cm above the grasp point, dragged by the pillow's near side (6.5 cm
-    /// from the centre towards the robot, the half-width) 3 cm above the bed, on a 1 cm grid.
+    /// the top, hovered 5 cm above the grasp point, dragged by the pillow's near side (5.25 cm
+    /// from the centre towards the robot: 1.25 cm inside the half-width, where the drag's
+    /// fingers close) 3 cm above the bed, on a 1 cm grid.
     pub fn paper_default() -> RegionParams {
         RegionParams {
             tool: Tool::Gripper1,
             pillow_height_m: 0.065,
-            drag_grasp_offset_m: -0.065,
+            drag_grasp_offset_m: -0.0525,
             grasp_depth_m: 0.015,
             approach_clearance_m: 0.05,
             side_grasp_height_m: 0.03,

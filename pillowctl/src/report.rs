@@ -20,6 +20,7 @@ pub fn outcome_name(o: PillowOutcome) -> &'static str {
         PillowOutcome::Placed => "placed",
         PillowOutcome::Unreachable => "unreachable",
         PillowOutcome::GaveUp => "gave up",
+        PillowOutcome::Lost => "lost from view",
     }
 }
 
@@ -40,6 +41,7 @@ pub fn outcome_summary(pillows: &[PillowProgress]) -> String {
         PillowOutcome::Pending,
         PillowOutcome::Unreachable,
         PillowOutcome::GaveUp,
+        PillowOutcome::Lost,
     ] {
         let n = pillows.iter().filter(|p| p.outcome == o).count();
         if n > 0 {

@@ -55,6 +55,8 @@ pub enum PillowOutcome {
     Placed,
     Unreachable,
     GaveUp,
+    /// Seen earlier in the task, not in view now (looked again twice): e.g. off the bed.
+    Lost,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -348,6 +348,7 @@ impl G {
                     PillowOutcome::Placed,
                     PillowOutcome::Unreachable,
                     PillowOutcome::GaveUp,
+                    PillowOutcome::Lost,
                 ][g.0.gen_range(0..4)],
                 actions: g.u(30) as u16,
             }),

@@ -41,8 +41,14 @@ impl TwinState {
         }
     }
 
-    fn busy(&self) -> bool {
-        self.arm.is_busy() || !self.world.is_at_rest() || self.settling.is_some()
+    /// Whether the clock must run. Realtime: while anything moves. Fast clock: while a command
+    /// runs or settles, never between commands: otherwise a world that never quite rests (a
+    /// pillow held in the closed fingers jitters above the rest speed) would be stepped for as
+    /// long as the edge takes between two commands, so simulated time, the CPU the twin burns
+    /// and the outcome would depend on wall-clock latency (measured 2026-12-15: 423 simulated
+    /// seconds in a 2 s Pillow Drag, and the edge's Modbus reads starved on 2 cores).
+    fn busy(&self, realtime: bool) -> bool {
+        self.arm.is_busy() || self.settling.is_some() || (realtime && !self.world.is_at_rest())
     }
 
     /// Fast clock: a finished command whose outcome waits for the world to rest. The Modbus
@@ -185,7 +191,7 @@ impl Twin {
         let mut anchor: Option<(Instant, f64)> = None;
         while !self.stop.load(Ordering::SeqCst) {
             let mut state = self.lock();
-            if !state.busy() {
+            if !state.busy(self.realtime) {
                 anchor = None;
                 // idle: wait for a command (or a periodic check, e.g. a body starting to fall)
                 let (guard, _) = self
@@ -203,6 +209,13 @@ impl Twin {
                 // wall-clock timing (same seed and commands → same truth). In batches, so that
                 // register reads are answered meanwhile.
                 if state.settle_world(STEPS_PER_LOCK) {
+                    let left_s = state.settling.as_ref().map_or(0.0, |(_, left)| *left);
+                    tracing::debug!(
+                        settled_sim_s = SETTLE_AFTER_COMMAND_S - left_s,
+                        wall_ms = wall0.elapsed().as_secs_f64() * 1e3,
+                        sim_s = state.sim_time_s - sim0,
+                        "command outcome published"
+                    );
                     any = state.publish_settled();
                 }
             } else {

@@ -557,6 +557,36 @@ pub async fn run_task(
                 }
             }
         }
+        // fewer pillows than before, after looking twice more: the missing ones are lost (off
+        // the bed, or hidden); the task cannot claim every pillow placed
+        let lost = most_seen.saturating_sub(estimates.len());
+        if lost > 0 && matches!(decision, Decision::Finished | Decision::Stuck) {
+            let mut unseen: Vec<u32> = per.keys().copied().filter(|id| !seen_ids.contains(id)).collect();
+            unseen.truncate(lost);
+            for id in &unseen {
+                if let Some(p) = per.get_mut(id) {
+                    p.outcome = PillowOutcome::Lost;
+                }
+            }
+            for p in per.values_mut() {
+                if p.outcome == PillowOutcome::Pending {
+                    p.outcome = PillowOutcome::GaveUp;
+                }
+            }
+            let mut shown = seen_ids.clone();
+            shown.extend(&unseen);
+            let p = make(
+                TaskState::Finished,
+                format!(
+                    "{lost} of the {most_seen} pillows seen earlier no longer in view (looked again twice): not every pillow is placed"
+                ),
+                &report(&per, &shown),
+                iteration,
+                actions,
+            );
+            observer.progress(&p);
+            return Ok(p);
+        }
         let (pillow, goal, action) = match decision {
             Decision::Finished => {
                 let p = make(
