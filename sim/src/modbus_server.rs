@@ -11,7 +11,8 @@ use crate::arm::Origin;
 use crate::twin::Twin;
 use niryo_one::kinematics::{Joints, forward, ik_pose, pose_from_xyz_rpy, xyz_rpy_from_pose};
 use niryo_one::modbus::{
-    holding, input, joints_to_registers, pose_to_registers, registers_to_joints, registers_to_pose,
+    CommandResult, holding, input, joints_to_registers, pose_to_registers, registers_to_joints,
+    registers_to_pose,
 };
 use niryo_one::tool::Tool;
 use std::future::{Ready, ready};
@@ -29,6 +30,12 @@ pub const REGISTER_COUNT: usize = 600;
 pub struct ModbusState {
     holding: Mutex<Vec<u16>>,
     twin: Arc<Twin>,
+    /// Fast clock only: a command started since register 150 was last read, with register
+    /// 151 as it was before it. The real robot's commands take real time, so a client polling
+    /// 150 always sees one executing; on the fast clock a gripper command can start and end
+    /// between two polls, and the client could not tell it from one never started (it would
+    /// wait out its start grace). So the next read of 150 reports it executing, once.
+    unobserved: Mutex<Option<niryo_one::modbus::CommandResult>>,
 }
 
 impl ModbusState {
@@ -45,6 +52,7 @@ impl ModbusState {
         Arc::new(ModbusState {
             holding: Mutex::new(h),
             twin,
+            unobserved: Mutex::new(None),
         })
     }
 
@@ -62,12 +70,19 @@ impl ModbusState {
 
     fn read_holding(&self, addr: u16, count: u16) -> Result<Vec<u16>, ExceptionCode> {
         let range = Self::read_range(addr, count)?;
-        let (executing, result) = self.twin.with(|s| {
+        let (mut executing, mut result) = self.twin.with(|s| {
             (
                 s.arm.modbus_executing() || s.settling(),
                 s.arm.modbus_last_result(),
             )
         });
+        if range.contains(&(holding::IS_EXECUTING as usize)) {
+            let mut unobserved = self.unobserved.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(before) = unobserved.take() {
+                executing = true;
+                result = before;
+            }
+        }
         let table = self.holding();
         Ok(range
             .map(|a| match a as u16 {
@@ -119,8 +134,11 @@ impl ModbusState {
     }
 
     /// A started Modbus command's outcome is read from 150/151; nobody waits on it here.
-    fn forget_when_done(&self, started: Result<u64, crate::arm::Outcome>) {
+    fn forget_when_done(&self, started: Result<u64, crate::arm::Outcome>, before: CommandResult) {
         if let Ok(id) = started {
+            if !self.twin.realtime() {
+                *self.unobserved.lock().unwrap_or_else(|p| p.into_inner()) = Some(before);
+            }
             let twin = Arc::clone(&self.twin);
             tokio::spawn(async move {
                 let _ = twin.wait_for(id).await;
@@ -139,6 +157,7 @@ impl ModbusState {
             }
             table.clone()
         };
+        let before = self.twin.with(|s| s.arm.modbus_last_result());
         let regs6 = |base: u16| {
             let mut r = [0u16; 6];
             for (i, slot) in r.iter_mut().enumerate() {
@@ -150,7 +169,7 @@ impl ModbusState {
             holding::MOVE_JOINTS => {
                 let q = Joints(registers_to_joints(&regs6(holding::JOINT_TARGET_BASE)));
                 let started = self.twin.with(|s| s.arm.start_move(Origin::Modbus, q));
-                self.forget_when_done(started);
+                self.forget_when_done(started, before);
             }
             holding::MOVE_POSE => {
                 let target = pose_from_xyz_rpy(&registers_to_pose(&regs6(holding::POSE_TARGET_BASE)));
@@ -161,7 +180,7 @@ impl ModbusState {
                         .start_move(Origin::Modbus, Joints([f64::NAN; 6]))
                         .map_err(|_| crate::arm::Outcome::Rejected(format!("no IK solution: {e}"))),
                 });
-                self.forget_when_done(started);
+                self.forget_when_done(started, before);
             }
             holding::STOP => self.twin.with(|s| s.arm.stop_modbus_command()),
             holding::LEARNING_MODE => {
@@ -170,7 +189,7 @@ impl ModbusState {
             holding::CALIBRATION_REQUEST => self.twin.with(|s| s.arm.request_new_calibration()),
             holding::CALIBRATION_START_AUTO | holding::CALIBRATION_START_MANUAL => {
                 let started = self.twin.with(|s| s.arm.start_calibration(Origin::Modbus));
-                self.forget_when_done(started);
+                self.forget_when_done(started, before);
             }
             holding::SELECT_TOOL => {
                 if let Some(tool) = Tool::from_robot_id(value) {
@@ -189,7 +208,7 @@ impl ModbusState {
                 let started = self
                     .twin
                     .with(|s| s.arm.start_gripper(Origin::Modbus, tool, close, speed));
-                self.forget_when_done(started);
+                self.forget_when_done(started, before);
             }
             _ => {}
         }

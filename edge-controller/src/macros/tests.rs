@@ -278,7 +278,9 @@ fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
     let approach = forward(&grasp).rotation * Vector3::x();
     assert!(approach.x > 0.3 && approach.z > -0.93, "{approach:?}");
     let pulls: Vec<_> = all.iter().filter(|(w, ..)| w.starts_with("pull")).collect();
-    assert!(pulls.len() >= 7);
+    // cut into steps of at most 2 cm
+    let steps = ((from.x_m - to.x_m) / MacroParams::default().slide_step_m).ceil() as usize;
+    assert!(steps >= 3 && pulls.len() >= steps, "{} pulls for {steps} steps", pulls.len());
     let rotation0 = forward(&grasp).rotation;
     for (_, q, clearance) in &pulls {
         assert_eq!(*clearance, Clearance::Grasp);
