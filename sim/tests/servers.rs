@@ -326,3 +326,47 @@ async fn register_110_does_not_stop_a_tcp_move() {
         .unwrap();
     assert_eq!(result, vec![0]);
 }
+
+/// Fast clock: a gripper command (0.5 simulated seconds) ends within a millisecond of wall
+/// time, before a client's next poll; the first read of 150 still shows it executing, with
+/// 151 as it was before, as on the robot, whose commands always take real time.
+#[tokio::test(flavor = "multi_thread")]
+async fn fast_clock_commands_are_seen_executing_once() {
+    let r = robot(false, Arm::ready(ArmConfig::default(), Joints::RESTING)).await;
+    let mut m = modbus(r.modbus).await;
+    let before = m
+        .read_holding_registers(holding::IS_EXECUTING, 2)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(before, vec![0, 0], "nothing ran yet");
+    m.write_single_register(holding::CLOSE_GRIPPER, 11)
+        .await
+        .unwrap()
+        .unwrap();
+    // let the twin finish it (and settle) before the first poll
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let first = m
+        .read_holding_registers(holding::IS_EXECUTING, 2)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(first, vec![1, 0], "seen executing, 151 as before the command");
+    let second = m
+        .read_holding_registers(holding::IS_EXECUTING, 2)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(second, vec![0, 1], "then ended with success");
+    // a refused command is not shown executing: 151 tells
+    m.write_single_register(holding::CLOSE_GRIPPER, 12)
+        .await
+        .unwrap()
+        .unwrap();
+    let refused = m
+        .read_holding_registers(holding::IS_EXECUTING, 2)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(refused, vec![0, 2], "rejected: the selected tool is GRIPPER_1 (11)");
+}
