@@ -368,5 +368,9 @@ async fn fast_clock_commands_are_seen_executing_once() {
         .await
         .unwrap()
         .unwrap();
-    assert_eq!(refused, vec![0, 2], "rejected: the selected tool is GRIPPER_1 (11)");
+    assert_eq!(
+        refused,
+        vec![0, 2],
+        "rejected: the selected tool is GRIPPER_1 (11)"
+    );
 }

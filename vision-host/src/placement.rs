@@ -377,6 +377,11 @@ fn target_of(a: &Action) -> BedPose {
     }
 }
 
+/// The paper's pillows (Sec. 4.1: 13 cm × 20 cm; the height comes from the edge's regions):
+/// the size used where an estimate has none, and the size the `paper` strategy works with.
+pub const NOMINAL_LENGTH_M: f64 = 0.20;
+pub const NOMINAL_WIDTH_M: f64 = 0.13;
+
 /// Estimates from a perceived frame (failed orientation estimates are left out).
 pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
     p.seen
@@ -389,9 +394,13 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
                 length_m: if ok(f.length_m, 0.05, 1.0) {
                     f.length_m
                 } else {
-                    0.20
+                    NOMINAL_LENGTH_M
                 },
-                width_m: if ok(f.width_m, 0.03, 1.0) { f.width_m } else { 0.13 },
+                width_m: if ok(f.width_m, 0.03, 1.0) {
+                    f.width_m
+                } else {
+                    NOMINAL_WIDTH_M
+                },
                 height_m: if ok(f.height_m, 0.02, 0.3) {
                     f.height_m
                 } else {
@@ -495,7 +504,16 @@ pub async fn run_task(
         .await
         .map_err(|e| TaskError::Perception(e.to_string()))?
         .map_err(TaskError::Perception)?;
-        let raw = estimates_of(&perceived, default_height);
+        let mut raw = estimates_of(&perceived, default_height);
+        if task.strategy == Strategy::Paper {
+            // The paper's pillows are known objects; its OE-CV mask (colour + PCA) gives the
+            // orientation only, and the mask's extent (the sides and the shadow in view) is
+            // 3-8 cm larger than the pillow, which put the drag's fingers outside it.
+            for (_, size, _) in &mut raw {
+                size.length_m = NOMINAL_LENGTH_M;
+                size.width_m = NOMINAL_WIDTH_M;
+            }
+        }
         let ids = tracker.update(&raw.iter().map(|r| r.0).collect::<Vec<_>>());
         let estimates: Vec<Estimate> = raw
             .iter()
@@ -508,6 +526,19 @@ pub async fn run_task(
             })
             .collect();
         observer.iteration(iteration, &frame, &perceived, &estimates, &task.goals);
+        for e in &estimates {
+            tracing::debug!(
+                iteration,
+                pillow = e.id,
+                x_m = e.pose.x_m,
+                y_m = e.pose.y_m,
+                theta_deg = e.pose.theta_rad.to_degrees(),
+                length_m = e.size.length_m,
+                width_m = e.size.width_m,
+                confidence = e.confidence,
+                "estimate"
+            );
+        }
         seen_ids = estimates.iter().map(|e| e.id).collect();
         // pillows seen this time: refresh their estimates; unreachable ones are marked
         for e in &estimates {

@@ -280,7 +280,11 @@ fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
     let pulls: Vec<_> = all.iter().filter(|(w, ..)| w.starts_with("pull")).collect();
     // cut into steps of at most 2 cm
     let steps = ((from.x_m - to.x_m) / MacroParams::default().slide_step_m).ceil() as usize;
-    assert!(steps >= 3 && pulls.len() >= steps, "{} pulls for {steps} steps", pulls.len());
+    assert!(
+        steps >= 3 && pulls.len() >= steps,
+        "{} pulls for {steps} steps",
+        pulls.len()
+    );
     let rotation0 = forward(&grasp).rotation;
     for (_, q, clearance) in &pulls {
         assert_eq!(*clearance, Clearance::Grasp);
