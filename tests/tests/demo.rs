@@ -2,7 +2,8 @@
 //! whole stack (twin, edge controller, vision host: calibrate, then run), every run ends and the
 //! JSON report parses; `demo --serve` keeps a stack up for the operator commands, where a goal
 //! outside R_P is rejected with a reason naming R_P, a robot that is not alive is refused before
-//! submitting, and Ctrl-C takes every child process down.
+//! submitting, a task runs to its end without anyone querying the twin's `sim/*` keys, and Ctrl-C
+//! takes every child process down.
 //!
 //! The vision host needs a detector: `models/pillow-yolov4-tiny.onnx`, or the file named by
 //! `PILLOW_MODEL`. Without one these tests say so and pass without running.
@@ -262,6 +263,82 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
         text.contains("edge:      alive") && text.contains("owner:     vision-host"),
         "{text}"
     );
+
+    // Only the bench and tests read the twin's sim/* keys. A spy queryable on every robot's
+    // sim/** (queryables here are not "complete", so a get reaches every matching one) sees
+    // no query while a whole task runs, the vision host and the edge controller at work; and
+    // it does see a test's own query to sim/truth, so the spy itself works.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let spy_node = rt
+        .block_on(pillow_protocol::node::open(&pillow_protocol::node::ZenohArgs {
+            connect: vec![endpoint.clone()],
+            listen: vec![],
+            mode: pillow_protocol::node::Mode::Peer,
+            config: None,
+            scouting: false,
+        }))
+        .unwrap();
+    let seen = std::sync::Arc::new(Mutex::new(Vec::<String>::new()));
+    let spy = {
+        let seen = std::sync::Arc::clone(&seen);
+        rt.block_on(async {
+            spy_node
+                .session()
+                .declare_queryable("pillow/*/sim/**")
+                .callback(move |q| {
+                    seen.lock().unwrap().push(q.key_expr().to_string());
+                })
+                .await
+        })
+        .unwrap()
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    let placeable = dir.join("placeable.toml");
+    std::fs::write(
+        &placeable,
+        "[[goal]]\nx_m = 0.30\ny_m = -0.12\ntheta_deg = 0\n\n[[goal]]\nx_m = 0.30\ny_m = 0.14\ntheta_deg = 90\n",
+    )
+    .unwrap();
+    let (code, text) = run(&[
+        "task",
+        "submit",
+        "--robot",
+        "demo-1",
+        "--goals",
+        placeable.to_str().unwrap(),
+        "--wait",
+    ]);
+    assert_eq!(code, Some(0), "the task runs to its end: {text}\n{}", logs(&dir));
+    assert!(
+        seen.lock().unwrap().is_empty(),
+        "sim/* queried during a task: {:?}",
+        seen.lock().unwrap()
+    );
+    let replies = rt.block_on(async {
+        let replies = spy_node
+            .session()
+            .get("pillow/demo-1/sim/truth")
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let mut n = 0;
+        while replies.recv_async().await.is_ok() {
+            n += 1;
+        }
+        n
+    });
+    assert_eq!(
+        *seen.lock().unwrap(),
+        vec!["pillow/demo-1/sim/truth".to_owned()],
+        "the spy sees a query ({replies} replies)"
+    );
+    drop(spy);
+    drop(spy_node);
+    drop(rt);
 
     // Ctrl-C: pillowctl ends and takes the stack down with it
     let pids = pids_in(&std::fs::read_to_string(&log).unwrap_or_default());

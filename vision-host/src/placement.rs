@@ -243,6 +243,30 @@ fn blocked(goal: &BedPose, mover: u32, estimates: &[Estimate]) -> bool {
         .any(|e| e.id != mover && e.pose.distance_m(goal) < 0.5 * e.size.width_m.max(0.08) + 0.05)
 }
 
+/// Whether sliding `mover` straight to `goal` (turning on the way) sweeps its footprint
+/// through another pillow's: that pillow would be pushed along (seen on the twin: a pillow
+/// pushed off its place to the bed's edge, out of view).
+fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> bool {
+    let turn = pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad);
+    let steps = (mover.pose.distance_m(goal) / 0.02).ceil().max(1.0) as usize;
+    estimates.iter().filter(|e| e.id != mover.id).any(|other| {
+        // a little smaller than the pillows: touching is not crossing
+        let size = (
+            0.9 * mover.size.length_m.max(other.size.length_m),
+            0.9 * mover.size.width_m.max(other.size.width_m),
+        );
+        (1..=steps).any(|k| {
+            let t = k as f64 / steps as f64;
+            let at = BedPose::new(
+                mover.pose.x_m + t * (goal.x_m - mover.pose.x_m),
+                mover.pose.y_m + t * (goal.y_m - mover.pose.y_m),
+                mover.pose.theta_rad + t * turn,
+            );
+            crate::serve::footprints_overlap(&at, &other.pose, size)
+        })
+    })
+}
+
 /// Decides the next action. `given_up` pillows are not acted on again.
 pub fn decide(
     estimates: &[Estimate],
@@ -263,13 +287,20 @@ pub fn decide(
     if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
         return (Decision::Finished, goal_of);
     }
-    // candidates: assigned, not placed, not given up; unblocked goals first, then by id
+    // candidates: assigned, not placed, not given up; unblocked goals first, then (default
+    // strategy) those whose slide to the goal pushes no other pillow, then by id
     let mut order: Vec<usize> = (0..estimates.len())
         .filter(|&i| goal_of[i].is_some() && !placed(i) && !given_up.contains(&estimates[i].id))
         .collect();
     order.sort_by_key(|&i| {
         let g = goal_of[i].unwrap_or(0);
-        (blocked(&goals[g], estimates[i].id, estimates), estimates[i].id)
+        let crosses =
+            policy.strategy == Strategy::Default && path_crosses(&estimates[i], &goals[g], estimates);
+        (
+            blocked(&goals[g], estimates[i].id, estimates),
+            crosses,
+            estimates[i].id,
+        )
     });
     for i in order {
         let (e, g) = (&estimates[i], goal_of[i].unwrap_or(0));
@@ -775,6 +806,30 @@ mod tests {
 
     fn policy(s: Strategy) -> Policy {
         Policy::new(s, Tolerance::default())
+    }
+
+    #[test]
+    fn the_default_strategy_first_moves_a_pillow_whose_slide_pushes_no_other() {
+        // pillow 0's straight slide to its goal passes through pillow 1; pillow 1's is clear
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        let estimates = [est(0, 0.30, 0.25, 0.0), est(1, 0.30, 0.0, half_turn)];
+        let goals = [BedPose::new(0.30, -0.25, 0.0), BedPose::new(0.20, 0.0, half_turn)];
+        assert!(path_crosses(&estimates[0], &goals[0], &estimates));
+        assert!(!path_crosses(&estimates[1], &goals[1], &estimates));
+        let r = regions();
+        let (_, goal_of) = decide(&estimates, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        assert_eq!(
+            goal_of,
+            vec![Some(0), Some(1)],
+            "the assignment this case is about"
+        );
+        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &[], &[]).0 {
+            Decision::Act { pillow, goal, .. } => (pillow, goal),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(first(Strategy::Default), (1, 1));
+        // the paper's process goes by id
+        assert_eq!(first(Strategy::Paper).0, 0);
     }
 
     #[test]
