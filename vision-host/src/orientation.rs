@@ -251,13 +251,19 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
         [o.rgb[k] as f32, o.rgb[k + 1] as f32, o.rgb[k + 2] as f32]
     };
     // the dominant colour of the high cells in the box (a coarse 8-level-per-channel histogram):
-    // a fold or toy lying across the middle of the pillow must not set the reference
+    // a fold or toy lying across the middle of the pillow must not set the reference. Cells in
+    // the central half of the box count four times: the box of an oblique pillow is mostly
+    // not pillow, and a touching neighbour filling its corners must not outvote it (seen on
+    // the twin: two side-by-side pillows both fitted to the same one).
     let mut bins = vec![0u32; 512];
     let bin = |c: [f32; 3]| ((c[0] as usize >> 5) << 6) | ((c[1] as usize >> 5) << 3) | (c[2] as usize >> 5);
+    let central = |u: usize, v: usize| {
+        (u as f64 + 0.5 - b.cx).abs() < b.w / 4.0 && (v as f64 + 0.5 - b.cy).abs() < b.h / 4.0
+    };
     for v in v0..v1 {
         for u in u0..u1 {
             if high(u, v) {
-                bins[bin(colour(u, v))] += 1;
+                bins[bin(colour(u, v))] += if central(u, v) { 4 } else { 1 };
             }
         }
     }

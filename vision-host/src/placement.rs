@@ -415,7 +415,8 @@ pub const NOMINAL_WIDTH_M: f64 = 0.13;
 
 /// Estimates from a perceived frame (failed orientation estimates are left out).
 pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
-    p.seen
+    let fits: Vec<(BedPose, PillowSize, f32)> = p
+        .seen
         .iter()
         .filter_map(|s| {
             let f: &PillowFit = s.fit.as_ref().ok()?;
@@ -440,7 +441,26 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
             };
             pose.is_finite().then_some((pose, size, s.detection.confidence))
         })
-        .collect()
+        .collect();
+    distinct(fits)
+}
+
+/// Two detections whose fits land on the same pillow (centres closer than a third of the
+/// narrower pillow's width: two pillows cannot be) are one pillow, kept once, the more
+/// confident. Seen on the twin: one pillow boxed as both classes (NMS is per class) gave two
+/// estimates of it, the host moved it, and counted the other as lost.
+fn distinct(mut fits: Vec<(BedPose, PillowSize, f32)>) -> Vec<(BedPose, PillowSize, f32)> {
+    let mut keep: Vec<(BedPose, PillowSize, f32)> = Vec::with_capacity(fits.len());
+    fits.sort_by(|a, b| b.2.total_cmp(&a.2));
+    for f in fits {
+        let same = keep
+            .iter()
+            .any(|k| k.0.distance_m(&f.0) < k.1.width_m.min(f.1.width_m) / 3.0);
+        if !same {
+            keep.push(f);
+        }
+    }
+    keep
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -830,6 +850,25 @@ mod tests {
         assert_eq!(first(Strategy::Default), (1, 1));
         // the paper's process goes by id
         assert_eq!(first(Strategy::Paper).0, 0);
+    }
+
+    #[test]
+    fn two_fits_of_one_pillow_are_one_estimate() {
+        let size = PillowSize {
+            length_m: 0.20,
+            width_m: 0.13,
+            height_m: 0.065,
+        };
+        let fits = vec![
+            (BedPose::new(0.440, 0.008, -0.69), size, 0.8),
+            (BedPose::new(0.438, 0.008, -0.69), size, 0.9),
+            // side by side, touching: two pillows
+            (BedPose::new(0.30, -0.11, -0.69), size, 0.7),
+            (BedPose::new(0.30, 0.025, -0.69), size, 0.7),
+        ];
+        let kept = distinct(fits);
+        assert_eq!(kept.len(), 3, "{kept:?}");
+        assert_eq!(kept[0].2, 0.9, "the more confident is kept");
     }
 
     #[test]
