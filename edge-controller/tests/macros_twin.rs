@@ -154,7 +154,7 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
     let site = Site::paper_default();
     let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
     let ws = Workspace::new(
-        site.bed.clone(),
+        site.bed,
         Tool::Gripper1,
         regions,
         MacroParams::default(),

@@ -69,7 +69,9 @@ impl TwinState {
             if *left_s <= 0.0 || self.arm.is_busy() || self.world.is_at_rest() {
                 return true;
             }
-            self.world.step(&mut self.arm);
+            if let Some(e) = self.world.step(&mut self.arm) {
+                tracing::debug!(event = ?e, sim_s = self.sim_time_s, "grasp");
+            }
             self.sim_time_s += dt;
             *left_s -= dt;
         }
@@ -93,7 +95,9 @@ impl TwinState {
     fn step(&mut self) -> Option<Finished> {
         let dt = self.world.params().dt_s as f64;
         let finished = self.arm.step(dt);
-        self.world.step(&mut self.arm);
+        if let Some(e) = self.world.step(&mut self.arm) {
+            tracing::debug!(event = ?e, sim_s = self.sim_time_s, "grasp");
+        }
         self.sim_time_s += dt;
         finished
     }

@@ -198,6 +198,42 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
     None
 }
 
+/// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
+/// further in along the same line, 1 cm at a time, while in R_P; `None` when every such place
+/// overlaps another pillow. (Seen on the twin: a pillow dragged onto one already placed
+/// knocked it off the bed.)
+pub fn free_drag_target(
+    mover: &Estimate,
+    regions: &Regions,
+    margin_m: f64,
+    estimates: &[Estimate],
+) -> Option<BedPose> {
+    let first = drag_target(&mover.pose, regions, margin_m)?;
+    let r0 = first.x_m.hypot(first.y_m);
+    let (ux, uy) = (first.x_m / r0, first.y_m / r0);
+    let clear = |p: &BedPose| {
+        estimates.iter().filter(|e| e.id != mover.id).all(|other| {
+            let size = (
+                mover.size.length_m.max(other.size.length_m) + 0.02,
+                mover.size.width_m.max(other.size.width_m) + 0.02,
+            );
+            !crate::serve::footprints_overlap(p, &other.pose, size)
+        })
+    };
+    let mut r = r0;
+    while r > 0.05 {
+        let p = BedPose::new(ux * r, uy * r, first.theta_rad);
+        if !regions.in_placeable(p.x_m, p.y_m) {
+            return None;
+        }
+        if clear(&p) {
+            return Some(p);
+        }
+        r -= 0.01;
+    }
+    None
+}
+
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
 /// of a drag, when that point is in R_P (1 cm inside) at the start and at the goal. Offsets
 /// along the long axis up to 6 cm and the short axis up to 4 cm (the twin's off-centre grasps
@@ -331,7 +367,12 @@ pub fn decide(
                     goal_of,
                 );
             }
-            match drag_target(&e.pose, regions, policy.drag_margin_m) {
+            let target = if policy.strategy == Strategy::Default {
+                free_drag_target(e, regions, policy.drag_margin_m, estimates)
+            } else {
+                drag_target(&e.pose, regions, policy.drag_margin_m)
+            };
+            match target {
                 Some(target) => Action::PillowDrag(PillowDrag {
                     pillow,
                     target,
@@ -850,6 +891,26 @@ mod tests {
         assert_eq!(first(Strategy::Default), (1, 1));
         // the paper's process goes by id
         assert_eq!(first(Strategy::Paper).0, 0);
+    }
+
+    #[test]
+    fn a_drag_stops_short_of_another_pillow() {
+        let r = regions();
+        let mover = est(0, 0.50, 0.0, 0.0);
+        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover)).unwrap();
+        assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
+        // a pillow lying where the drag would end: the target moves in past it, still in R_P
+        let placed = est(1, alone.x_m, 0.0, 0.0);
+        let both = [mover, placed];
+        let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
+        assert!(t.x_m < alone.x_m - 0.2 && r.in_placeable(t.x_m, t.y_m), "{t:?}");
+        assert!(!crate::serve::footprints_overlap(&t, &placed.pose, (0.20, 0.13)));
+        // no clear place along the line in R_P: no drag
+        let wall: Vec<Estimate> = (0..6)
+            .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
+            .chain([mover])
+            .collect();
+        assert_eq!(free_drag_target(&mover, &r, 0.04, &wall), None);
     }
 
     #[test]

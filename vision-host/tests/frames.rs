@@ -1,5 +1,6 @@
-//! Frame intake: every encoding decodes to the same pixels, bad frames are clear errors, and a
-//! capture over real Zenoh from the twin's camera decodes and reprojects.
+//! Frame intake: every encoding decodes to the same pixels, bad frames are clear errors, a
+//! capture over real Zenoh from the twin's camera decodes and reprojects, and a lost or
+//! corrupted frame is re-requested.
 
 use crate::r2o::{frame_of, grid};
 use opencv::core::Vector;
@@ -193,4 +194,53 @@ async fn a_capture_from_the_twin_over_zenoh_decodes_and_reprojects() {
         e.contains("pillow/nobody-here/camera/capture") && e.contains("2 requests"),
         "{e}"
     );
+
+    // A lost frame is re-requested. A relay in front of the twin's camera (a fault the twin
+    // cannot produce on demand) drops the first request unanswered and corrupts its answer to
+    // the second; the third gets the twin's frame through. The capture returns it.
+    let flaky = RobotId::new("vh-flaky").unwrap();
+    let relay = client
+        .session()
+        .declare_queryable(flaky.camera_capture())
+        .await
+        .unwrap();
+    let request = pillow_protocol::camera::CaptureRequest {
+        request_id: 0,
+        color_encoding: ColorEncoding::Rgb8,
+        depth_encoding: DepthEncoding::DeltaVarint,
+    };
+    let mut good = client
+        .query_bytes(&robot.camera_capture(), &request, Duration::from_secs(10))
+        .await
+        .unwrap();
+    let good = good.pop().unwrap();
+    let expected = decode_frame(&good).unwrap();
+    let key = flaky.camera_capture();
+    let seen = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counter = std::sync::Arc::clone(&seen);
+    tokio::spawn(async move {
+        while let Ok(query) = relay.recv_async().await {
+            let n = counter.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            match n {
+                0 => drop(query),
+                1 => {
+                    let mut bad = good.clone();
+                    let mid = bad.len() / 2;
+                    bad[mid] ^= 0xff;
+                    query.reply(key.clone(), bad).await.unwrap();
+                }
+                _ => query.reply(key.clone(), good.clone()).await.unwrap(),
+            }
+        }
+    });
+    let again = capture(&client, &flaky, Duration::from_millis(500), 3)
+        .await
+        .unwrap();
+    assert_eq!(
+        seen.load(std::sync::atomic::Ordering::SeqCst),
+        3,
+        "two lost, the third served"
+    );
+    assert_eq!((again.width_px, again.height_px), (f.width_px, f.height_px));
+    assert!(again.rgb == expected.rgb, "the relayed frame, unchanged");
 }
