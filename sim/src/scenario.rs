@@ -18,6 +18,8 @@ use std::f64::consts::FRAC_PI_2;
 const OVERLAP_MARGIN_M: f64 = 0.01;
 const EDGE_MARGIN_M: f64 = 0.005;
 const MAX_TRIES: usize = 20_000;
+/// Whole layouts drawn before a paper-protocol scenario is refused.
+const LAYOUT_ATTEMPTS: usize = 20;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("scenario field `{field}`: {reason}")]
@@ -230,35 +232,68 @@ pub fn plan(
             })
         }
         Placement::PaperProtocol => {
+            // Drawn one pillow at a time, the first pillows' goals can leave no room for the
+            // last ones (4 pillows in R_P): then the whole layout is drawn again, continuing
+            // the same random stream, so a layout that fits at once is unchanged.
             let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
-            let mut starts: Vec<(BedPose, PillowKind)> = Vec::new();
-            let mut goals: Vec<(BedPose, PillowKind)> = Vec::new();
-            for (i, kind) in kinds.iter().enumerate() {
-                let regions = regions_by_height(kind.size.height_m)?;
-                let s = sample(&mut rng, &regions.accessible, bed, kind, &starts, 0.0).ok_or_else(|| {
-                    err(
-                        "pillows",
-                        format!("no room for start {i} in R_A after {MAX_TRIES} draws"),
-                    )
-                })?;
-                starts.push((s, kind.clone()));
-                let g = sample(&mut rng, &regions.placeable, bed, kind, &goals, GOAL_MARGIN_M).ok_or_else(
-                    || {
-                        err(
-                            "pillows",
-                            format!("no room for goal {i} in R_P after {MAX_TRIES} draws"),
-                        )
-                    },
-                )?;
-                goals.push((g, kind.clone()));
+            // the regions per pillow height, computed once
+            let mut by_height: Vec<(f64, Regions)> = Vec::new();
+            let mut per_kind: Vec<usize> = Vec::with_capacity(kinds.len());
+            for kind in &kinds {
+                let h = kind.size.height_m;
+                let k = match by_height.iter().position(|(x, _)| *x == h) {
+                    Some(k) => k,
+                    None => {
+                        by_height.push((h, regions_by_height(h)?));
+                        by_height.len() - 1
+                    }
+                };
+                per_kind.push(k);
             }
-            Ok(Layout {
-                starts: starts.into_iter().map(|(p, _)| p).collect(),
-                goals: goals.into_iter().map(|(p, _)| p).collect(),
-                kinds,
-            })
+            let regions: Vec<&Regions> = per_kind.iter().map(|&k| &by_height[k].1).collect();
+            let mut last = None;
+            for _ in 0..LAYOUT_ATTEMPTS {
+                match paper_layout(&mut rng, &kinds, bed, &regions) {
+                    Ok(layout) => return Ok(layout),
+                    Err(e) => last = Some(e),
+                }
+            }
+            Err(last.unwrap_or_else(|| err("pillows", "no layout")))
         }
     }
+}
+
+/// One try at the paper protocol's layout: each pillow's start uniform over R_A, its goal over
+/// R_P (`GOAL_MARGIN_M` inside), none overlapping.
+fn paper_layout(
+    rng: &mut ChaCha8Rng,
+    kinds: &[PillowKind],
+    bed: &Bed,
+    regions: &[&Regions],
+) -> Result<Layout, ScenarioError> {
+    let mut starts: Vec<(BedPose, PillowKind)> = Vec::new();
+    let mut goals: Vec<(BedPose, PillowKind)> = Vec::new();
+    for (i, (kind, regions)) in kinds.iter().zip(regions).enumerate() {
+        let s = sample(rng, &regions.accessible, bed, kind, &starts, 0.0).ok_or_else(|| {
+            err(
+                "pillows",
+                format!("no room for start {i} in R_A after {MAX_TRIES} draws"),
+            )
+        })?;
+        starts.push((s, kind.clone()));
+        let g = sample(rng, &regions.placeable, bed, kind, &goals, GOAL_MARGIN_M).ok_or_else(|| {
+            err(
+                "pillows",
+                format!("no room for goal {i} in R_P after {MAX_TRIES} draws"),
+            )
+        })?;
+        goals.push((g, kind.clone()));
+    }
+    Ok(Layout {
+        starts: starts.into_iter().map(|(p, _)| p).collect(),
+        goals: goals.into_iter().map(|(p, _)| p).collect(),
+        kinds: kinds.to_vec(),
+    })
 }
 
 /// Builds the world for a layout: pillows at their starts, then the clutter of `level` drawn
@@ -397,6 +432,31 @@ mod tests {
         }
         assert!(!overlap(&a.starts[0], &a.kinds[0], &a.starts[1], &a.kinds[1]));
         assert!(!overlap(&a.goals[0], &a.kinds[0], &a.goals[1], &a.kinds[1]));
+    }
+
+    #[test]
+    fn four_pillows_always_find_room() {
+        // drawn one pillow at a time, seed 0's first three goals left no room for the fourth
+        let site = Site::paper_default();
+        let r = regions_for(&site, 0.065).unwrap();
+        for seed in 0..4 {
+            let scenario = Scenario {
+                seed,
+                pillows: 4,
+                kinds: vec![],
+                clutter: 3,
+                placement: Placement::PaperProtocol,
+            };
+            let l =
+                plan(&scenario, &site, &mut regions(&site)).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            assert_eq!((l.starts.len(), l.goals.len()), (4, 4));
+            for (i, g) in l.goals.iter().enumerate() {
+                assert!(r.placeable.contains(g.x_m, g.y_m));
+                for h in &l.goals[..i] {
+                    assert!(!overlap(g, &l.kinds[0], h, &l.kinds[0]), "seed {seed}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -199,8 +199,8 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
 }
 
 /// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
-/// further in along the same line, 1 cm at a time, while in R_P; `None` when every such place
-/// overlaps another pillow. (Seen on the twin: a pillow dragged onto one already placed
+/// further in along the same line, 1 cm at a time, while in R_P, or else the nearest clear
+/// place within 20 cm of it; `None` when there is none (the caller then drags as the paper). (Seen on the twin: a pillow dragged onto one already placed
 /// knocked it off the bed.)
 pub fn free_drag_target(
     mover: &Estimate,
@@ -224,14 +224,33 @@ pub fn free_drag_target(
     while r > 0.05 {
         let p = BedPose::new(ux * r, uy * r, first.theta_rad);
         if !regions.in_placeable(p.x_m, p.y_m) {
-            return None;
+            break;
         }
         if clear(&p) {
             return Some(p);
         }
         r -= 0.01;
     }
-    None
+    // off the line: the nearest clear place in R_P (2 cm inside) within 20 cm of the first
+    // target (the pull need not be radial; the edge checks every step of it)
+    let mut best: Option<(f64, BedPose)> = None;
+    for i in -10i32..=10 {
+        for j in -10i32..=10 {
+            let p = BedPose::new(
+                first.x_m + 0.02 * i as f64,
+                first.y_m + 0.02 * j as f64,
+                first.theta_rad,
+            );
+            let d = p.distance_m(&first);
+            let inside = [(0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.0, 0.02), (0.0, -0.02)]
+                .iter()
+                .all(|(dx, dy)| regions.in_placeable(p.x_m + dx, p.y_m + dy));
+            if d <= 0.20 + 1e-9 && inside && clear(&p) && best.as_ref().is_none_or(|(bd, _)| d < *bd) {
+                best = Some((d, p));
+            }
+        }
+    }
+    best.map(|(_, p)| p)
 }
 
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
@@ -367,11 +386,11 @@ pub fn decide(
                     goal_of,
                 );
             }
-            let target = if policy.strategy == Strategy::Default {
-                free_drag_target(e, regions, policy.drag_margin_m, estimates)
-            } else {
-                drag_target(&e.pose, regions, policy.drag_margin_m)
-            };
+            // default: clear of the other pillows where there is such a place, else as the paper
+            let target = (policy.strategy == Strategy::Default)
+                .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
+                .flatten()
+                .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m));
             match target {
                 Some(target) => Action::PillowDrag(PillowDrag {
                     pillow,
@@ -899,18 +918,35 @@ mod tests {
         let mover = est(0, 0.50, 0.0, 0.0);
         let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover)).unwrap();
         assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
-        // a pillow lying where the drag would end: the target moves in past it, still in R_P
+        // a pillow lying where the drag would end: the target moves clear of it, still in R_P
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
         let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
-        assert!(t.x_m < alone.x_m - 0.2 && r.in_placeable(t.x_m, t.y_m), "{t:?}");
+        assert!(t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m), "{t:?}");
         assert!(!crate::serve::footprints_overlap(&t, &placed.pose, (0.20, 0.13)));
-        // no clear place along the line in R_P: no drag
+        // no clear place along the line in R_P: the nearest clear one beside it
         let wall: Vec<Estimate> = (0..6)
             .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
             .chain([mover])
             .collect();
-        assert_eq!(free_drag_target(&mover, &r, 0.04, &wall), None);
+        let beside = free_drag_target(&mover, &r, 0.04, &wall).unwrap();
+        assert!(
+            beside.y_m.abs() >= 0.15 && beside.distance_m(&alone) <= 0.20 + 1e-9,
+            "{beside:?}"
+        );
+        assert!(
+            wall[..6]
+                .iter()
+                .all(|w| !crate::serve::footprints_overlap(&beside, &w.pose, (0.20, 0.13)))
+        );
+        // walled in on every side within 20 cm: none (the caller drags as the paper does)
+        let boxed: Vec<Estimate> = (0..6)
+            .flat_map(|k| [-0.15, 0.0, 0.15].map(|y| (k, y)))
+            .enumerate()
+            .map(|(n, (k, y))| est(10 + n as u32, 0.16 + 0.05 * k as f64, y, 0.0))
+            .chain([mover])
+            .collect();
+        assert_eq!(free_drag_target(&mover, &r, 0.04, &boxed), None);
     }
 
     #[test]
