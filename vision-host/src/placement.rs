@@ -199,7 +199,7 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
 }
 
 /// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
-/// further in along the same line, 1 cm at a time, while in R_P, or else the nearest clear
+/// up to 10 cm further in along the same line, 1 cm at a time, while in R_P, or else the nearest clear
 /// place within 20 cm of it; `None` when there is none (the caller then drags as the paper). (Seen on the twin: a pillow dragged onto one already placed
 /// knocked it off the bed.)
 pub fn free_drag_target(
@@ -221,7 +221,7 @@ pub fn free_drag_target(
         })
     };
     let mut r = r0;
-    while r > 0.05 {
+    while r > (r0 - 0.10).max(0.05) {
         let p = BedPose::new(ux * r, uy * r, first.theta_rad);
         if !regions.in_placeable(p.x_m, p.y_m) {
             break;
@@ -387,7 +387,8 @@ pub fn decide(
                 );
             }
             // default: clear of the other pillows where there is such a place, else as the paper
-            let target = (policy.strategy == Strategy::Default)
+            // (once: a rejected one falls back, in `run_task`, through `no_offset`)
+            let target = (policy.strategy == Strategy::Default && !no_offset.contains(&e.id))
                 .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
                 .flatten()
                 .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m));
@@ -826,7 +827,12 @@ pub async fn run_task(
                 tracing::warn!("{what} of pillow {pillow} rejected: {reason}");
                 use pillow_protocol::edge_to_host::RejectReason as R;
                 let off_centre = matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m != [0.0, 0.0]);
-                if off_centre {
+                // the default's first drag of a pillow may end off the paper's line: rejected,
+                // the next one is the paper's
+                let first_drag = task.strategy == Strategy::Default
+                    && matches!(&shown, Action::PillowDrag(_))
+                    && !no_offset.contains(&pillow);
+                if off_centre || first_drag {
                     no_offset.push(pillow);
                 } else if let Some(p) = per.get_mut(&pillow) {
                     match reason {
@@ -922,7 +928,10 @@ mod tests {
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
         let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
-        assert!(t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m), "{t:?}");
+        assert!(
+            t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m),
+            "{t:?}"
+        );
         assert!(!crate::serve::footprints_overlap(&t, &placed.pose, (0.20, 0.13)));
         // no clear place along the line in R_P: the nearest clear one beside it
         let wall: Vec<Estimate> = (0..6)
