@@ -551,6 +551,15 @@ pub trait TaskObserver: Send {
     fn progress(&mut self, progress: &TaskProgress);
 }
 
+/// At a task's end, every pillow still pending was given up.
+fn give_up_pending(per: &mut BTreeMap<u32, PillowProgress>) {
+    for p in per.values_mut() {
+        if p.outcome == PillowOutcome::Pending {
+            p.outcome = PillowOutcome::GaveUp;
+        }
+    }
+}
+
 /// Runs one task to its end on `link`'s robot.
 pub async fn run_task(
     link: &mut EdgeLink,
@@ -564,7 +573,8 @@ pub async fn run_task(
     let mut tracker = Tracker::new(0.10);
     let mut per: BTreeMap<u32, PillowProgress> = BTreeMap::new();
     let mut given_up: Vec<u32> = Vec::new();
-    // pillows whose off-centre grasp was tried once: a drag next time
+    // pillows whose default-only action was tried once (an off-centre grasp, or a drag that
+    // ends off the paper's line and was refused): the paper's action next time
     let mut no_offset: Vec<u32> = Vec::new();
     let (mut actions, mut iteration) = (0u32, 0u32);
     // the most pillows seen at once: fewer later means one was missed, so look again first
@@ -711,11 +721,7 @@ pub async fn run_task(
                     p.outcome = PillowOutcome::Lost;
                 }
             }
-            for p in per.values_mut() {
-                if p.outcome == PillowOutcome::Pending {
-                    p.outcome = PillowOutcome::GaveUp;
-                }
-            }
+            give_up_pending(&mut per);
             let mut shown = seen_ids.clone();
             shown.extend(&unseen);
             let p = make(
@@ -743,11 +749,7 @@ pub async fn run_task(
                 return Ok(p);
             }
             Decision::Stuck => {
-                for p in per.values_mut() {
-                    if p.outcome == PillowOutcome::Pending {
-                        p.outcome = PillowOutcome::GaveUp;
-                    }
-                }
+                give_up_pending(&mut per);
                 let p = make(
                     TaskState::Finished,
                     if estimates.is_empty() {
@@ -765,11 +767,7 @@ pub async fn run_task(
             Decision::Act { pillow, goal, action } => (pillow, goal, action),
         };
         if actions >= task.max_actions as u32 {
-            for p in per.values_mut() {
-                if p.outcome == PillowOutcome::Pending {
-                    p.outcome = PillowOutcome::GaveUp;
-                }
-            }
+            give_up_pending(&mut per);
             let p = make(
                 TaskState::Finished,
                 format!("the task's {} actions are used up", task.max_actions),
