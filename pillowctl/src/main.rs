@@ -185,8 +185,9 @@ enum Command {
         /// Give up on the task after this long, seconds (the arm is stopped).
         #[arg(long, default_value_t = 900)]
         timeout_s: u64,
-        /// Start the stack and keep it up (no task) until Ctrl-C, for `pillowctl task submit`
-        /// and the others with the printed --connect.
+        /// Start the stack, lay out the seeded pillows, and keep it up (no task) until Ctrl-C,
+        /// for `pillowctl task submit` and the others with the printed --connect; the layout's
+        /// goals are written to `<work dir>/layout-goals.toml`.
         #[arg(long)]
         serve: bool,
         #[command(flatten)]
@@ -276,6 +277,8 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| "warn,zenoh=error,pillowctl=info".into()),
         )
         .with_writer(std::io::stderr)
+        // colours only on a terminal: log files and journald get plain text
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let cli = Cli::parse();
     let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
@@ -558,6 +561,22 @@ async fn demo(
     let mut stack = start_stack(stack_args).await?;
     let mut session = stack_session(&mut stack).await?;
     if serve {
+        // the seeded layout on the bed, and its drawn goals in a file to submit
+        let (starts, goals) = pillowctl::net::sim_reset(
+            &session.node,
+            &session.robot,
+            local::scenario(seed, pillows, clutter),
+            Duration::from_secs(30),
+        )
+        .await?;
+        let goals_file = stack.work_dir.join("layout-goals.toml");
+        std::fs::write(&goals_file, goals::to_toml(&goals))
+            .with_context(|| format!("writing {}", goals_file.display()))?;
+        println!(
+            "the twin holds layout seed {seed}: {} pillows, clutter {clutter}; its goals: {}",
+            starts.len(),
+            goals_file.display()
+        );
         println!(
             "the stack serves robot {}; e.g. pillowctl status --connect {}",
             stack.robot, stack.endpoint

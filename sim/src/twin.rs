@@ -27,6 +27,8 @@ pub struct TwinState {
     /// rests (or the settling budget runs out), with the simulated seconds of budget left.
     settling: Option<(Vec<Finished>, f64)>,
     pub sim_time_s: f64,
+    /// Pillows moving fast at the last step (diagnostics only).
+    fast: Vec<u32>,
 }
 
 impl TwinState {
@@ -38,6 +40,7 @@ impl TwinState {
             finished: HashMap::new(),
             settling: None,
             sim_time_s: 0.0,
+            fast: Vec::new(),
         }
     }
 
@@ -62,20 +65,24 @@ impl TwinState {
     /// once the world rests, the budget is spent or a new command started.
     fn settle_world(&mut self, steps: usize) -> bool {
         let dt = self.world.params().dt_s as f64;
-        let Some((_, left_s)) = self.settling.as_mut() else {
+        let left = |s: &TwinState| s.settling.as_ref().map_or(0.0, |(_, left_s)| *left_s);
+        if self.settling.is_none() {
             return true;
-        };
+        }
         for _ in 0..steps {
-            if *left_s <= 0.0 || self.arm.is_busy() || self.world.is_at_rest() {
+            if left(self) <= 0.0 || self.arm.is_busy() || self.world.is_at_rest() {
                 return true;
             }
             if let Some(e) = self.world.step(&mut self.arm) {
                 tracing::debug!(event = ?e, sim_s = self.sim_time_s, "grasp");
             }
             self.sim_time_s += dt;
-            *left_s -= dt;
+            if let Some((_, left_s)) = self.settling.as_mut() {
+                *left_s -= dt;
+            }
+            self.log_fast_pillows();
         }
-        *left_s <= 0.0 || self.arm.is_busy() || self.world.is_at_rest()
+        left(self) <= 0.0 || self.arm.is_busy() || self.world.is_at_rest()
     }
 
     /// Makes the outcomes held back by settling collectable; true if there were any.
@@ -99,7 +106,31 @@ impl TwinState {
             tracing::debug!(event = ?e, sim_s = self.sim_time_s, "grasp");
         }
         self.sim_time_s += dt;
+        self.log_fast_pillows();
         finished
+    }
+
+    /// Debug diagnostics: a pillow that starts moving faster than 1 m/s (thrown by a contact),
+    /// once until it slows down again.
+    fn log_fast_pillows(&mut self) {
+        if !tracing::enabled!(tracing::Level::DEBUG) {
+            return;
+        }
+        let fast = self.world.fast_pillows(1.0);
+        for (id, speed, z) in &fast {
+            if !self.fast.contains(id) {
+                tracing::debug!(
+                    pillow = id,
+                    speed_m_s = speed,
+                    height_m = z,
+                    pinched = ?self.world.pinched_pillow(),
+                    joints = ?self.arm.joints().0,
+                    sim_s = self.sim_time_s,
+                    "pillow moving fast"
+                );
+            }
+        }
+        self.fast = fast.iter().map(|f| f.0).collect();
     }
 }
 

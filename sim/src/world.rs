@@ -673,6 +673,24 @@ impl World {
         out
     }
 
+    /// Pillows whose fastest cell moves faster than `speed_m_s`: (id, speed m/s, height of
+    /// that cell above the bed m). For diagnostics (a pillow thrown by a contact).
+    pub fn fast_pillows(&self, speed_m_s: f32) -> Vec<(u32, f32, f32)> {
+        let mut out = Vec::new();
+        for pl in &self.pillows {
+            let fastest = pl
+                .cells
+                .iter()
+                .filter_map(|c| self.phys.bodies.get(*c))
+                .map(|b| (b.linvel().length(), b.translation().z))
+                .fold((0.0f32, 0.0f32), |a, b| if b.0 > a.0 { b } else { a });
+            if fastest.0 > speed_m_s {
+                out.push((pl.id, fastest.0, fastest.1 - self.bed_top_z_m as f32));
+            }
+        }
+        out
+    }
+
     /// The gripper is holding this pillow.
     pub fn pinched_pillow(&self) -> Option<u32> {
         self.pinch

@@ -2,8 +2,8 @@
 //! separate processes on loopback ports, and stop them when dropped.
 //!
 //! `CARGO_BIN_EXE_*` only covers a package's own binaries, so the binaries are looked up in the
-//! target directory this test runs from (`cargo test --workspace` builds them all first) and
-//! built with `cargo build -p <package> --bin <bin>` when missing.
+//! target directory this test runs from, after `cargo build -p <package> --bin <bin>` (which
+//! does nothing when they are up to date).
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
@@ -29,18 +29,22 @@ fn profile_dir() -> PathBuf {
 
 static BUILD: Mutex<()> = Mutex::new(());
 
-/// The path of `bin` from `package`, building it if it is not there.
+/// The path of `bin` from `package`, built first (cargo does nothing when it is up to date, and
+/// a stale binary from an older checkout would test old code against new).
 pub fn bin(package: &str, bin: &str) -> anyhow::Result<PathBuf> {
-    let path = profile_dir().join(bin);
+    let dir = profile_dir();
+    let path = dir.join(bin);
     let _one_build_at_a_time = BUILD.lock().unwrap_or_else(|p| p.into_inner());
-    if !path.is_file() {
-        let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-            .args(["build", "-p", package, "--bin", bin])
-            .current_dir(workspace_root())
-            .status()
-            .with_context(|| format!("running cargo build -p {package}"))?;
-        anyhow::ensure!(status.success(), "cargo build -p {package} --bin {bin} failed");
+    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cargo.args(["build", "--quiet", "-p", package, "--bin", bin]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cargo.arg("--release");
     }
+    let status = cargo
+        .current_dir(workspace_root())
+        .status()
+        .with_context(|| format!("running cargo build -p {package}"))?;
+    anyhow::ensure!(status.success(), "cargo build -p {package} --bin {bin} failed");
     anyhow::ensure!(path.is_file(), "{} is missing after the build", path.display());
     Ok(path)
 }

@@ -2,8 +2,9 @@
 //! whole stack (twin, edge controller, vision host: calibrate, then run), every run ends and the
 //! JSON report parses; `demo --serve` keeps a stack up for the operator commands, where a goal
 //! outside R_P is rejected with a reason naming R_P, a robot that is not alive is refused before
-//! submitting, a task runs to its end without anyone querying the twin's `sim/*` keys, and Ctrl-C
-//! takes every child process down.
+//! submitting, a task runs to its end without anyone querying the twin's `sim/*` keys, a robot
+//! that fails every command (learning mode switched on at it) has each failure reported and
+//! retried within the task's bounds, and Ctrl-C takes every child process down.
 //!
 //! The vision host needs a detector: `models/pillow-yolov4-tiny.onnx`, or the file named by
 //! `PILLOW_MODEL`. Without one these tests say so and pass without running.
@@ -314,6 +315,10 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
     ]);
     assert_eq!(code, Some(0), "the task runs to its end: {text}\n{}", logs(&dir));
     assert!(
+        !text.contains("no pillow") && !text.contains(" 0 actions:"),
+        "the served layout's pillows are seen and acted on: {text}"
+    );
+    assert!(
         seen.lock().unwrap().is_empty(),
         "sim/* queried during a task: {:?}",
         seen.lock().unwrap()
@@ -340,6 +345,107 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
     drop(spy_node);
     drop(rt);
 
+    // A robot that fails every command: once the task's first command is on its way, someone
+    // switches learning mode on at the robot (its Modbus register 300; the twin, like the robot,
+    // refuses it while the arm moves, so it is written until it holds). Each command the edge
+    // then sends fails with the robot's reason; the host reports every failure and retries
+    // within the task's bounds (2 actions per pillow here), then ends the task (seen: 2 × 2
+    // failed Pillow Moves, both pillows given up, the last failure in the end message).
+    let sim_log = strip_ansi(&std::fs::read_to_string(dir.join("pillow-sim.log")).unwrap_or_default());
+    let modbus_port: u16 = sim_log
+        .lines()
+        .find(|l| l.contains("robot servers up"))
+        .and_then(|l| l.split("modbus=").nth(1))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|addr| addr.rsplit(':').next())
+        .and_then(|port| port.parse().ok())
+        .unwrap_or_else(|| panic!("no Modbus port in the twin's log:\n{sim_log}"));
+    let moved = dir.join("moved.toml");
+    std::fs::write(
+        &moved,
+        "[[goal]]\nx_m = 0.24\ny_m = -0.14\ntheta_deg = 45\n\n[[goal]]\nx_m = 0.24\ny_m = 0.12\ntheta_deg = 45\n",
+    )
+    .unwrap();
+    let mut submit = Command::new(&exe)
+        .args(["task", "submit", "--robot", "demo-1", "--goals"])
+        .arg(&moved)
+        .args(["--wait", "--max-actions-per-pillow", "2", "--max-actions", "10"])
+        .args(["--connect", &endpoint])
+        .current_dir(workspace_root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stdout = submit.stdout.take().unwrap();
+    let mut lines = Vec::new();
+    let mut switched = false;
+    for line in std::io::BufRead::lines(std::io::BufReader::new(stdout)) {
+        let line = line.unwrap();
+        if !switched && line.contains("running: Pillow") {
+            let deadline = Instant::now() + Duration::from_secs(60);
+            while modbus::read_input(modbus_port, 300).unwrap() != 1 {
+                assert!(
+                    Instant::now() < deadline,
+                    "learning mode never took:\n{}",
+                    logs(&dir)
+                );
+                modbus::write(modbus_port, 300, 1).unwrap();
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            switched = true;
+        }
+        lines.push(line);
+    }
+    let status = submit.wait().unwrap();
+    let text = lines.join("\n");
+    assert!(switched, "no command was ever sent: {text}\n{}", logs(&dir));
+    modbus::write(modbus_port, 300, 0).unwrap();
+    assert!(
+        status.success(),
+        "the task ends (finished): {text}\n{}",
+        logs(&dir)
+    );
+    assert!(
+        text.contains("failed: ") && text.contains("ended on the robot with result 2 (Rejected)"),
+        "each failure is reported with the robot's reason (over Modbus, its result code): {text}"
+    );
+    let end = lines
+        .iter()
+        .find(|l| l.contains(" after ") && l.contains(" iterations and "))
+        .unwrap_or_else(|| panic!("no final report: {text}"));
+    let total: u32 = end
+        .split(" iterations and ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!((1..=4).contains(&total), "2 pillows × 2 actions at most: {end}");
+    let per_pillow: Vec<u32> = lines
+        .iter()
+        .filter(|l| l.trim_start().starts_with("pillow "))
+        .map(|l| {
+            let n = l
+                .split(" actions;")
+                .next()
+                .unwrap()
+                .split_whitespace()
+                .last()
+                .unwrap();
+            n.parse().unwrap()
+        })
+        .collect();
+    assert!(
+        !per_pillow.is_empty() && per_pillow.iter().all(|n| *n <= 2),
+        "{text}"
+    );
+    // the first command may still have placed its pillow; the rest cannot be
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.trim_start().starts_with("pillow ") && !l.contains(" placed ")),
+        "not every pillow is claimed placed: {text}"
+    );
+
     // Ctrl-C: pillowctl ends and takes the stack down with it
     let pids = pids_in(&std::fs::read_to_string(&log).unwrap_or_default());
     assert_eq!(pids.len(), 3, "the demo lists its processes");
@@ -350,6 +456,69 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
         std::thread::sleep(Duration::from_millis(100));
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The text without ANSI colour sequences (`ESC [ ... m`).
+fn strip_ansi(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            for d in chars.by_ref() {
+                if d.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// Modbus TCP by hand, enough to write a holding register and read an input register on the
+/// twin's real server (unit 1; this crate has no Modbus library).
+mod modbus {
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+    use std::time::Duration;
+
+    fn exchange(port: u16, pdu: &[u8]) -> std::io::Result<Vec<u8>> {
+        let mut stream = TcpStream::connect(("127.0.0.1", port))?;
+        stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+        let mut frame = vec![0x00, 0x01, 0x00, 0x00];
+        frame.extend_from_slice(&((pdu.len() + 1) as u16).to_be_bytes());
+        frame.push(1);
+        frame.extend_from_slice(pdu);
+        stream.write_all(&frame)?;
+        let mut header = [0u8; 7];
+        stream.read_exact(&mut header)?;
+        let len = u16::from_be_bytes([header[4], header[5]]) as usize;
+        let mut body = vec![0u8; len.saturating_sub(1)];
+        stream.read_exact(&mut body)?;
+        if body.first().is_some_and(|f| f & 0x80 != 0) {
+            return Err(std::io::Error::other(format!("Modbus exception {body:?}")));
+        }
+        Ok(body)
+    }
+
+    pub fn write(port: u16, register: u16, value: u16) -> std::io::Result<()> {
+        let mut pdu = vec![0x06];
+        pdu.extend_from_slice(&register.to_be_bytes());
+        pdu.extend_from_slice(&value.to_be_bytes());
+        exchange(port, &pdu).map(|_| ())
+    }
+
+    pub fn read_input(port: u16, register: u16) -> std::io::Result<u16> {
+        let mut pdu = vec![0x04];
+        pdu.extend_from_slice(&register.to_be_bytes());
+        pdu.extend_from_slice(&1u16.to_be_bytes());
+        let body = exchange(port, &pdu)?;
+        match body.as_slice() {
+            [0x04, 2, hi, lo] => Ok(u16::from_be_bytes([*hi, *lo])),
+            other => Err(std::io::Error::other(format!("unexpected answer {other:?}"))),
+        }
+    }
 }
 
 /// A minimal JSON reader, enough to check the bench's report (this crate has no JSON library).

@@ -199,9 +199,11 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
 }
 
 /// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
-/// up to 10 cm further in along the same line, 1 cm at a time, while in R_P, or else the nearest clear
-/// place within 20 cm of it; `None` when there is none (the caller then drags as the paper). (Seen on the twin: a pillow dragged onto one already placed
-/// knocked it off the bed.)
+/// up to 10 cm further in along the same line, 1 cm at a time, while in R_P, or else the
+/// nearest clear place within 20 cm of it; `None` when there is none (the caller then drags as
+/// the paper). A target whose straight pull sweeps through no other pillow is preferred over
+/// one that only ends clear. (Seen on the twin: a pillow dragged onto one already placed
+/// knocked it off the bed; one dragged through another pushed that one off the near edge.)
 pub fn free_drag_target(
     mover: &Estimate,
     regions: &Regions,
@@ -211,7 +213,7 @@ pub fn free_drag_target(
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
     let (ux, uy) = (first.x_m / r0, first.y_m / r0);
-    let clear = |p: &BedPose| {
+    let ends_clear = |p: &BedPose| {
         estimates.iter().filter(|e| e.id != mover.id).all(|other| {
             let size = (
                 mover.size.length_m.max(other.size.length_m) + 0.02,
@@ -220,20 +222,19 @@ pub fn free_drag_target(
             !crate::serve::footprints_overlap(p, &other.pose, size)
         })
     };
+    let mut candidates: Vec<BedPose> = Vec::new();
     let mut r = r0;
     while r > (r0 - 0.10).max(0.05) {
         let p = BedPose::new(ux * r, uy * r, first.theta_rad);
         if !regions.in_placeable(p.x_m, p.y_m) {
             break;
         }
-        if clear(&p) {
-            return Some(p);
-        }
+        candidates.push(p);
         r -= 0.01;
     }
-    // off the line: the nearest clear place in R_P (2 cm inside) within 20 cm of the first
-    // target (the pull need not be radial; the edge checks every step of it)
-    let mut best: Option<(f64, BedPose)> = None;
+    // off the line: places in R_P (2 cm inside) within 20 cm of the first target, nearest
+    // first (the pull need not be radial; the edge checks every step of it)
+    let mut grid: Vec<(f64, BedPose)> = Vec::new();
     for i in -10i32..=10 {
         for j in -10i32..=10 {
             let p = BedPose::new(
@@ -245,12 +246,18 @@ pub fn free_drag_target(
             let inside = [(0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.0, 0.02), (0.0, -0.02)]
                 .iter()
                 .all(|(dx, dy)| regions.in_placeable(p.x_m + dx, p.y_m + dy));
-            if d <= 0.20 + 1e-9 && inside && clear(&p) && best.as_ref().is_none_or(|(bd, _)| d < *bd) {
-                best = Some((d, p));
+            if d <= 0.20 + 1e-9 && inside {
+                grid.push((d, p));
             }
         }
     }
-    best.map(|(_, p)| p)
+    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+    candidates.extend(grid.into_iter().map(|(_, p)| p));
+    candidates
+        .iter()
+        .find(|p| ends_clear(p) && !path_crosses(mover, p, estimates))
+        .or_else(|| candidates.iter().find(|p| ends_clear(p)))
+        .copied()
 }
 
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
@@ -342,77 +349,91 @@ pub fn decide(
     if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
         return (Decision::Finished, goal_of);
     }
-    // candidates: assigned, not placed, not given up; unblocked goals first, then (default
-    // strategy) those whose slide to the goal pushes no other pillow, then by id
-    let mut order: Vec<usize> = (0..estimates.len())
+    // candidates: assigned, not placed, not given up, with the action each would get;
+    // unblocked goals first, then (default strategy) those whose action slides the pillow
+    // through no other, then by id
+    let mut candidates: Vec<(usize, Action)> = (0..estimates.len())
         .filter(|&i| goal_of[i].is_some() && !placed(i) && !given_up.contains(&estimates[i].id))
+        .filter_map(|i| {
+            let g = goal_of[i].unwrap_or(0);
+            action_for(&estimates[i], &goals[g], estimates, regions, policy, no_offset).map(|a| (i, a))
+        })
         .collect();
-    order.sort_by_key(|&i| {
-        let g = goal_of[i].unwrap_or(0);
-        let crosses =
-            policy.strategy == Strategy::Default && path_crosses(&estimates[i], &goals[g], estimates);
-        (
-            blocked(&goals[g], estimates[i].id, estimates),
-            crosses,
-            estimates[i].id,
-        )
+    candidates.sort_by_key(|(i, action)| {
+        let e = &estimates[*i];
+        let g = goal_of[*i].unwrap_or(0);
+        let crosses = policy.strategy == Strategy::Default
+            && path_crosses(e, &action_end(action, &goals[g]), estimates);
+        (blocked(&goals[g], e.id, estimates), crosses, e.id)
     });
-    for i in order {
-        let (e, g) = (&estimates[i], goal_of[i].unwrap_or(0));
-        let pillow = PillowRef {
-            id: e.id,
-            pose: e.pose,
-            size: e.size,
-        };
-        let action = if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
-            Action::PillowMove(pillow_move(pillow, goals[g], policy))
-        } else if regions.in_accessible(e.pose.x_m, e.pose.y_m) {
-            let off = (policy.strategy == Strategy::Default && !no_offset.contains(&e.id))
-                .then(|| off_centre_grasp(&e.pose, &e.size, &goals[g], regions))
-                .flatten();
-            if let Some(offset) = off {
-                return (
-                    Decision::Act {
-                        pillow: e.id,
-                        goal: g,
-                        action: Action::PillowMove(PillowMove {
-                            pillow,
-                            target: goals[g],
-                            grasp_offset_m: offset,
-                            via: None,
-                            speed_percent: policy.speed_percent,
-                        }),
-                    },
-                    goal_of,
-                );
-            }
-            // default: clear of the other pillows where there is such a place, else as the paper
-            // (once: a rejected one falls back, in `run_task`, through `no_offset`)
-            let target = (policy.strategy == Strategy::Default && !no_offset.contains(&e.id))
-                .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
-                .flatten()
-                .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m));
-            match target {
-                Some(target) => Action::PillowDrag(PillowDrag {
-                    pillow,
-                    target,
-                    speed_percent: policy.speed_percent,
-                }),
-                None => continue,
-            }
-        } else {
-            continue; // unreachable: reported by the caller
-        };
-        return (
+    match candidates.into_iter().next() {
+        Some((i, action)) => (
             Decision::Act {
-                pillow: e.id,
-                goal: g,
+                pillow: estimates[i].id,
+                goal: goal_of[i].unwrap_or(0),
                 action,
             },
             goal_of,
-        );
+        ),
+        None => (Decision::Stuck, goal_of),
     }
-    (Decision::Stuck, goal_of)
+}
+
+/// Where an action leaves its pillow (the goal for a move, the target for a drag).
+fn action_end(action: &Action, goal: &BedPose) -> BedPose {
+    match action {
+        Action::PillowMove(m) => m.target,
+        Action::PillowDrag(d) => d.target,
+        _ => *goal,
+    }
+}
+
+/// The action for pillow `e` towards `goal`: a Pillow Move from R_P; from R_A only, the
+/// default's off-centre Move where one fits, else a Drag into R_P; `None` when unreachable
+/// (reported by the caller) or there is nowhere to drag it.
+fn action_for(
+    e: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    regions: &Regions,
+    policy: &Policy,
+    no_offset: &[u32],
+) -> Option<Action> {
+    let pillow = PillowRef {
+        id: e.id,
+        pose: e.pose,
+        size: e.size,
+    };
+    if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+        return Some(Action::PillowMove(pillow_move(pillow, *goal, policy)));
+    }
+    if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+        return None;
+    }
+    let ours = policy.strategy == Strategy::Default && !no_offset.contains(&e.id);
+    if let Some(offset) = ours
+        .then(|| off_centre_grasp(&e.pose, &e.size, goal, regions))
+        .flatten()
+    {
+        return Some(Action::PillowMove(PillowMove {
+            pillow,
+            target: *goal,
+            grasp_offset_m: offset,
+            via: None,
+            speed_percent: policy.speed_percent,
+        }));
+    }
+    // default: clear of the other pillows where there is such a place, else as the paper
+    // (once: a rejected one falls back, in `run_task`, through `no_offset`)
+    let target = ours
+        .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
+        .flatten()
+        .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m))?;
+    Some(Action::PillowDrag(PillowDrag {
+        pillow,
+        target,
+        speed_percent: policy.speed_percent,
+    }))
 }
 
 /// A Pillow Move to `goal`. The default strategy's fine move: when the residual is inside the
@@ -580,6 +601,8 @@ pub async fn run_task(
     // the most pillows seen at once: fewer later means one was missed, so look again first
     let (mut most_seen, mut relooks) = (0usize, 0u32);
     let mut seen_ids: Vec<u32> = Vec::new();
+    // the last command the edge rejected or failed, for the task's end message
+    let mut last_problem: Option<String> = None;
     let robot = link.robot.clone();
     let make =
         |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
@@ -755,7 +778,12 @@ pub async fn run_task(
                     if estimates.is_empty() {
                         "no pillow in view".into()
                     } else {
-                        "nothing more can be done: the rest are unreachable or out of actions".into()
+                        format!(
+                            "nothing more can be done: the rest are unreachable or out of actions{}",
+                            last_problem
+                                .as_ref()
+                                .map_or(String::new(), |p| format!("; last problem: {p}"))
+                        )
                     },
                     &report(&per, &seen_ids),
                     iteration,
@@ -845,6 +873,28 @@ pub async fn run_task(
                 }
             }
             _ => {}
+        }
+        let problem = match &state {
+            CommandState::Failed(reason) => Some(format!("{what} of pillow {pillow} failed: {reason}")),
+            CommandState::Rejected(reason) => Some(format!("{what} of pillow {pillow} rejected: {reason}")),
+            _ => None,
+        };
+        if let Some(problem) = problem {
+            // reported to whoever watches, and counted against the pillow's bound: retried,
+            // but never forever
+            let used = per.get(&pillow).map_or(0, |p| p.actions);
+            let message = format!(
+                "{problem} (the pillow has used {used} of its {} actions)",
+                task.max_actions_per_pillow
+            );
+            observer.progress(&make(
+                TaskState::Running,
+                message.clone(),
+                &report(&per, &seen_ids),
+                iteration,
+                actions,
+            ));
+            last_problem = Some(message);
         }
         if let CommandState::Failed(reason) = &state {
             tracing::warn!("{what} of pillow {pillow} failed: {reason}");
@@ -954,6 +1004,38 @@ mod tests {
             .chain([mover])
             .collect();
         assert_eq!(free_drag_target(&mover, &r, 0.04, &boxed), None);
+    }
+
+    #[test]
+    fn a_drag_is_not_pulled_through_another_pillow() {
+        let r = regions();
+        // a pillow in R_A beyond R_P, and another on its line to the base, 28 cm nearer
+        let mover = est(0, 0.52, 0.02, 0.0);
+        let between = est(1, 0.24, 0.0, 0.0);
+        let both = [mover, between];
+        let straight = drag_target(&mover.pose, &r, 0.04).unwrap();
+        assert!(
+            path_crosses(&mover, &straight, &both),
+            "the paper's pull pushes it along"
+        );
+        let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
+        assert!(!path_crosses(&mover, &t, &both), "{t:?}");
+        assert!(r.in_placeable(t.x_m, t.y_m), "{t:?}");
+        assert!(
+            !crate::serve::footprints_overlap(&t, &between.pose, (0.20, 0.13)),
+            "{t:?}"
+        );
+        // and the decision drags it there
+        let goals = [BedPose::new(0.25, 0.20, 0.0), BedPose::new(0.24, 0.0, 0.0)];
+        let (d, _) = decide(&both, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        match d {
+            Decision::Act {
+                pillow: 0,
+                action: Action::PillowDrag(drag),
+                ..
+            } => assert!(!path_crosses(&mover, &drag.target, &both), "{drag:?}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
