@@ -222,6 +222,13 @@ pub fn free_drag_target(
             !crate::serve::footprints_overlap(p, &other.pose, size)
         })
     };
+    // the edge wants the target 2 cm inside R_P along each axis (its grid; the hello's
+    // polygon is simplified to 1 cm): 3 cm here
+    let inside = |p: &BedPose| {
+        [(0.0, 0.0), (0.03, 0.0), (-0.03, 0.0), (0.0, 0.03), (0.0, -0.03)]
+            .iter()
+            .all(|(dx, dy)| regions.in_placeable(p.x_m + dx, p.y_m + dy))
+    };
     let mut candidates: Vec<BedPose> = Vec::new();
     let mut r = r0;
     while r > (r0 - 0.10).max(0.05) {
@@ -229,11 +236,13 @@ pub fn free_drag_target(
         if !regions.in_placeable(p.x_m, p.y_m) {
             break;
         }
-        candidates.push(p);
+        if inside(&p) {
+            candidates.push(p);
+        }
         r -= 0.01;
     }
-    // off the line: places in R_P (2 cm inside) within 20 cm of the first target, nearest
-    // first (the pull need not be radial; the edge checks every step of it)
+    // off the line: places in R_P within 20 cm of the first target, nearest first (the pull
+    // need not be radial; the edge checks every step of it)
     let mut grid: Vec<(f64, BedPose)> = Vec::new();
     for i in -10i32..=10 {
         for j in -10i32..=10 {
@@ -243,10 +252,7 @@ pub fn free_drag_target(
                 first.theta_rad,
             );
             let d = p.distance_m(&first);
-            let inside = [(0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.0, 0.02), (0.0, -0.02)]
-                .iter()
-                .all(|(dx, dy)| regions.in_placeable(p.x_m + dx, p.y_m + dy));
-            if d <= 0.20 + 1e-9 && inside {
+            if d <= 0.20 + 1e-9 && inside(&p) {
                 grid.push((d, p));
             }
         }
@@ -329,14 +335,79 @@ fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> boo
     })
 }
 
-/// Decides the next action. `given_up` pillows are not acted on again.
+/// A via point for sliding `mover` to `goal` round the other pillows: both legs (the first
+/// turning it halfway) sweep through none, the via 2 cm inside R_P; the shortest such detour
+/// within 16 cm of the straight path's middle, or `None`.
+pub fn detour(
+    mover: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    regions: &Regions,
+) -> Option<BedPose> {
+    let turn = pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad);
+    let (mx, my) = (
+        (mover.pose.x_m + goal.x_m) / 2.0,
+        (mover.pose.y_m + goal.y_m) / 2.0,
+    );
+    let inside = |x: f64, y: f64| {
+        [(0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.0, 0.02), (0.0, -0.02)]
+            .iter()
+            .all(|(dx, dy)| regions.in_placeable(x + dx, y + dy))
+    };
+    let mut best: Option<(f64, BedPose)> = None;
+    for i in -8i32..=8 {
+        for j in -8i32..=8 {
+            let via = BedPose::new(
+                mx + 0.02 * i as f64,
+                my + 0.02 * j as f64,
+                mover.pose.theta_rad + turn / 2.0,
+            );
+            let length = mover.pose.distance_m(&via) + via.distance_m(goal);
+            if best.as_ref().is_some_and(|(b, _)| length >= *b) || !inside(via.x_m, via.y_m) {
+                continue;
+            }
+            let at_via = Estimate { pose: via, ..*mover };
+            if !path_crosses(mover, &via, estimates) && !path_crosses(&at_via, goal, estimates) {
+                best = Some((length, via));
+            }
+        }
+    }
+    best.map(|(_, v)| v)
+}
+
+/// Whether a Pillow Move's slide, through its via if it has one, sweeps through another pillow.
+fn move_crosses(mover: &Estimate, m: &PillowMove, estimates: &[Estimate]) -> bool {
+    match m.via {
+        Some(via) => {
+            let at_via = Estimate { pose: via, ..*mover };
+            path_crosses(mover, &via, estimates) || path_crosses(&at_via, &m.target, estimates)
+        }
+        None => path_crosses(mover, &m.target, estimates),
+    }
+}
+
+/// What the task has learnt about particular pillows (by id) from the edge's answers.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tried {
+    /// Not acted on again (unreachable, out of actions).
+    pub given_up: Vec<u32>,
+    /// The default's own action was tried once (an off-centre grasp, or a drag that ends off
+    /// the paper's line and was refused): the paper's action next time.
+    pub no_offset: Vec<u32>,
+    /// A centre Move was refused for the arm's kinematics: drag it in first (towards the
+    /// base), then move it.
+    pub drag_first: Vec<u32>,
+    /// A Move through a via (a detour or the fine move's overshoot) was refused: straight.
+    pub straight: Vec<u32>,
+}
+
+/// Decides the next action. `tried.given_up` pillows are not acted on again.
 pub fn decide(
     estimates: &[Estimate],
     goals: &[BedPose],
     regions: &Regions,
     policy: &Policy,
-    given_up: &[u32],
-    no_offset: &[u32],
+    tried: &Tried,
 ) -> (Decision, Vec<Option<usize>>) {
     let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
     let placed =
@@ -353,17 +424,20 @@ pub fn decide(
     // unblocked goals first, then (default strategy) those whose action slides the pillow
     // through no other, then by id
     let mut candidates: Vec<(usize, Action)> = (0..estimates.len())
-        .filter(|&i| goal_of[i].is_some() && !placed(i) && !given_up.contains(&estimates[i].id))
+        .filter(|&i| goal_of[i].is_some() && !placed(i) && !tried.given_up.contains(&estimates[i].id))
         .filter_map(|i| {
             let g = goal_of[i].unwrap_or(0);
-            action_for(&estimates[i], &goals[g], estimates, regions, policy, no_offset).map(|a| (i, a))
+            action_for(&estimates[i], &goals[g], estimates, regions, policy, tried).map(|a| (i, a))
         })
         .collect();
     candidates.sort_by_key(|(i, action)| {
         let e = &estimates[*i];
         let g = goal_of[*i].unwrap_or(0);
         let crosses = policy.strategy == Strategy::Default
-            && path_crosses(e, &action_end(action, &goals[g]), estimates);
+            && match action {
+                Action::PillowMove(m) => move_crosses(e, m, estimates),
+                _ => path_crosses(e, &action_end(action, &goals[g]), estimates),
+            };
         (blocked(&goals[g], e.id, estimates), crosses, e.id)
     });
     match candidates.into_iter().next() {
@@ -397,21 +471,30 @@ fn action_for(
     estimates: &[Estimate],
     regions: &Regions,
     policy: &Policy,
-    no_offset: &[u32],
+    tried: &Tried,
 ) -> Option<Action> {
     let pillow = PillowRef {
         id: e.id,
         pose: e.pose,
         size: e.size,
     };
-    if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
-        return Some(Action::PillowMove(pillow_move(pillow, *goal, policy)));
+    let drag_first = tried.drag_first.contains(&e.id);
+    if regions.in_placeable(e.pose.x_m, e.pose.y_m) && !drag_first {
+        let mut m = pillow_move(pillow, *goal, policy);
+        if tried.straight.contains(&e.id) {
+            m.via = None;
+        } else if policy.strategy == Strategy::Default && m.via.is_none() && path_crosses(e, goal, estimates)
+        {
+            // default: a slide that would push another pillow goes round it where it can
+            m.via = detour(e, goal, estimates, regions);
+        }
+        return Some(Action::PillowMove(m));
     }
     if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
         return None;
     }
-    let ours = policy.strategy == Strategy::Default && !no_offset.contains(&e.id);
-    if let Some(offset) = ours
+    let ours = policy.strategy == Strategy::Default && !tried.no_offset.contains(&e.id);
+    if let Some(offset) = (ours && !drag_first)
         .then(|| off_centre_grasp(&e.pose, &e.size, goal, regions))
         .flatten()
     {
@@ -424,7 +507,7 @@ fn action_for(
         }));
     }
     // default: clear of the other pillows where there is such a place, else as the paper
-    // (once: a rejected one falls back, in `run_task`, through `no_offset`)
+    // (once: a rejected one falls back, in `run_task`, through `tried.no_offset`)
     let target = ours
         .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
         .flatten()
@@ -593,10 +676,7 @@ pub async fn run_task(
     let policy = Policy::new(task.strategy, task.tolerance);
     let mut tracker = Tracker::new(0.10);
     let mut per: BTreeMap<u32, PillowProgress> = BTreeMap::new();
-    let mut given_up: Vec<u32> = Vec::new();
-    // pillows whose default-only action was tried once (an off-centre grasp, or a drag that
-    // ends off the paper's line and was refused): the paper's action next time
-    let mut no_offset: Vec<u32> = Vec::new();
+    let mut tried = Tried::default();
     let (mut actions, mut iteration) = (0u32, 0u32);
     // the most pillows seen at once: fewer later means one was missed, so look again first
     let (mut most_seen, mut relooks) = (0usize, 0u32);
@@ -697,18 +777,18 @@ pub async fn run_task(
             entry.estimate = Some(e.pose);
             if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
                 entry.outcome = PillowOutcome::Unreachable;
-                if !given_up.contains(&e.id) {
-                    given_up.push(e.id);
+                if !tried.given_up.contains(&e.id) {
+                    tried.given_up.push(e.id);
                 }
             }
         }
         for (id, p) in per.iter_mut() {
-            if p.actions >= task.max_actions_per_pillow && !given_up.contains(id) {
-                given_up.push(*id);
+            if p.actions >= task.max_actions_per_pillow && !tried.given_up.contains(id) {
+                tried.given_up.push(*id);
                 p.outcome = PillowOutcome::GaveUp;
             }
         }
-        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &given_up, &no_offset);
+        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried);
         if matches!(decision, Decision::Finished | Decision::Stuck)
             && estimates.len() < most_seen
             && relooks < 2
@@ -827,9 +907,13 @@ pub async fn run_task(
             .await?;
         if state == CommandState::Done {
             tracker.moved(pillow, target_of(&shown));
+            if matches!(&shown, Action::PillowDrag(_)) {
+                // dragged in: a Move may reach it now
+                tried.drag_first.retain(|id| *id != pillow);
+            }
         }
         if matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m != [0.0, 0.0]) {
-            no_offset.push(pillow);
+            tried.no_offset.push(pillow);
         }
         match &state {
             CommandState::Done | CommandState::Failed(_) => {
@@ -857,15 +941,33 @@ pub async fn run_task(
                 // the next one is the paper's
                 let first_drag = task.strategy == Strategy::Default
                     && matches!(&shown, Action::PillowDrag(_))
-                    && !no_offset.contains(&pillow);
+                    && !tried.no_offset.contains(&pillow);
+                let kinematics = matches!(reason, R::Kinematics(_) | R::BedClearance { .. });
+                // a centre Move the arm cannot do: straight if it went through a via, else
+                // (default) dragged in first when it is in R_A; each once
+                let via_move = kinematics
+                    && matches!(&shown, Action::PillowMove(m) if m.via.is_some())
+                    && !tried.straight.contains(&pillow);
+                let centre_move = kinematics
+                    && task.strategy == Strategy::Default
+                    && matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m == [0.0, 0.0])
+                    && !tried.drag_first.contains(&pillow)
+                    && per
+                        .get(&pillow)
+                        .and_then(|p| p.estimate)
+                        .is_some_and(|e| regions.in_accessible(e.x_m, e.y_m));
                 if off_centre || first_drag {
-                    no_offset.push(pillow);
+                    tried.no_offset.push(pillow);
+                } else if via_move {
+                    tried.straight.push(pillow);
+                } else if centre_move {
+                    tried.drag_first.push(pillow);
                 } else if let Some(p) = per.get_mut(&pillow) {
                     match reason {
                         // the arm cannot do it from here: the same command would fail again
                         R::Kinematics(_) | R::OutsideRegion { .. } | R::BedClearance { .. } => {
                             p.outcome = PillowOutcome::Unreachable;
-                            given_up.push(pillow);
+                            tried.given_up.push(pillow);
                         }
                         // transient (busy, expired, not ready): retried within the pillow's bound
                         _ => p.actions += 1,
@@ -951,13 +1053,19 @@ mod tests {
         assert!(path_crosses(&estimates[0], &goals[0], &estimates));
         assert!(!path_crosses(&estimates[1], &goals[1], &estimates));
         let r = regions();
-        let (_, goal_of) = decide(&estimates, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        let (_, goal_of) = decide(
+            &estimates,
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &Tried::default(),
+        );
         assert_eq!(
             goal_of,
             vec![Some(0), Some(1)],
             "the assignment this case is about"
         );
-        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &[], &[]).0 {
+        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &Tried::default()).0 {
             Decision::Act { pillow, goal, .. } => (pillow, goal),
             other => panic!("{other:?}"),
         };
@@ -1007,6 +1115,84 @@ mod tests {
     }
 
     #[test]
+    fn a_slide_that_would_push_another_pillow_goes_round_it() {
+        let r = regions();
+        let q = std::f64::consts::FRAC_PI_2;
+        let mover = est(0, 0.20, 0.22, q);
+        let other = est(1, 0.22, -0.02, q);
+        let both = [mover, other];
+        let goal = BedPose::new(0.36, -0.22, q);
+        assert!(path_crosses(&mover, &goal, &both), "the straight slide pushes it");
+        let via = detour(&mover, &goal, &both, &r).expect("a way round");
+        let at_via = Estimate { pose: via, ..mover };
+        assert!(
+            !path_crosses(&mover, &via, &both) && !path_crosses(&at_via, &goal, &both),
+            "{via:?}"
+        );
+        assert!(r.in_placeable(via.x_m, via.y_m), "{via:?}");
+        // decide sends it that way (pillow 1 is already at its goal)
+        let goals = [goal, other.pose];
+        match decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default()).0 {
+            Decision::Act {
+                pillow: 0,
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.via, Some(via)),
+            other => panic!("{other:?}"),
+        }
+        // the paper's Move goes straight
+        match decide(&both, &goals, &r, &policy(Strategy::Paper), &Tried::default()).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.via, None),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_move_the_arm_refused_is_dragged_in_first_then_straight_after_a_refused_via() {
+        let r = regions();
+        let e = [est(0, 0.40, 0.10, 0.3)];
+        let goals = [BedPose::new(0.25, -0.10, 0.0)];
+        let tried = Tried {
+            drag_first: vec![0],
+            ..Tried::default()
+        };
+        match decide(&e, &goals, &r, &policy(Strategy::Default), &tried).0 {
+            Decision::Act {
+                action: Action::PillowDrag(d),
+                ..
+            } => {
+                let (r0, r1) = (
+                    e[0].pose.x_m.hypot(e[0].pose.y_m),
+                    d.target.x_m.hypot(d.target.y_m),
+                );
+                assert!(
+                    r1 < r0 - 0.03 && r.in_placeable(d.target.x_m, d.target.y_m),
+                    "{d:?}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        // a fine move (through its overshoot via) the arm refused: straight to the goal next
+        let near = [est(0, 0.25, -0.09, 17f64.to_radians())];
+        let via = |tried: &Tried| match decide(&near, &goals, &r, &policy(Strategy::Default), tried).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => m.via,
+            other => panic!("{other:?}"),
+        };
+        assert!(via(&Tried::default()).is_some());
+        let straight = Tried {
+            straight: vec![0],
+            ..Tried::default()
+        };
+        assert_eq!(via(&straight), None);
+    }
+
+    #[test]
     fn a_drag_is_not_pulled_through_another_pillow() {
         let r = regions();
         // a pillow in R_A beyond R_P, and another on its line to the base, 28 cm nearer
@@ -1027,7 +1213,7 @@ mod tests {
         );
         // and the decision drags it there
         let goals = [BedPose::new(0.25, 0.20, 0.0), BedPose::new(0.24, 0.0, 0.0)];
-        let (d, _) = decide(&both, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        let (d, _) = decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default());
         match d {
             Decision::Act {
                 pillow: 0,
@@ -1084,8 +1270,7 @@ mod tests {
             &goals,
             &r,
             &policy(Strategy::Paper),
-            &[],
-            &[],
+            &Tried::default(),
         );
         match d {
             Decision::Act {
@@ -1102,8 +1287,7 @@ mod tests {
             &goals,
             &r,
             &policy(Strategy::Default),
-            &[],
-            &[],
+            &Tried::default(),
         );
         match d {
             Decision::Act {
@@ -1120,8 +1304,7 @@ mod tests {
             &goals,
             &r,
             &policy(Strategy::Default),
-            &[],
-            &[],
+            &Tried::default(),
         );
         assert_eq!(d, Decision::Stuck);
     }
@@ -1130,12 +1313,24 @@ mod tests {
     fn finished_when_every_goal_is_within_epsilon() {
         let goals = [BedPose::new(0.30, 0.15, 0.0), BedPose::new(0.30, -0.15, 0.0)];
         let e = [est(0, 0.31, -0.14, 0.1), est(1, 0.30, 0.17, -0.1)];
-        let (d, goal_of) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        let (d, goal_of) = decide(
+            &e,
+            &goals,
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried::default(),
+        );
         assert_eq!(d, Decision::Finished);
         assert_eq!(goal_of, vec![Some(1), Some(0)]);
         // 20° off is not placed
         let e = [est(0, 0.31, -0.14, 0.35), est(1, 0.30, 0.17, -0.1)];
-        let (d, _) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        let (d, _) = decide(
+            &e,
+            &goals,
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried::default(),
+        );
         assert!(
             matches!(
                 d,
@@ -1154,7 +1349,13 @@ mod tests {
         // pillow 0 belongs at B's spot; pillow 1 lies on pillow 0's goal and must go first
         let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.30, 0.25, 0.0)];
         let e = [est(0, 0.20, -0.2, 0.0), est(1, 0.30, 0.02, 1.2)];
-        let (d, goal_of) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[], &[]);
+        let (d, goal_of) = decide(
+            &e,
+            &goals,
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried::default(),
+        );
         assert_eq!(goal_of, vec![Some(0), Some(1)]);
         assert!(
             matches!(
@@ -1168,7 +1369,16 @@ mod tests {
             "{d:?}"
         );
         // given up pillows are skipped
-        let (d, _) = decide(&e, &goals, &regions(), &policy(Strategy::Default), &[1], &[]);
+        let (d, _) = decide(
+            &e,
+            &goals,
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried {
+                given_up: vec![1],
+                ..Tried::default()
+            },
+        );
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
     }
 
@@ -1211,7 +1421,7 @@ mod tests {
         let goals = [BedPose::new(0.30, 0.15, 0.0)];
         let r = regions();
         let e = [est(0, 0.45, 0.0, 0.0)];
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &[], &[]);
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -1220,7 +1430,16 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // once tried (or for the paper), a drag
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &[], &[0]);
+        let (d, _) = decide(
+            &e,
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &Tried {
+                no_offset: vec![0],
+                ..Tried::default()
+            },
+        );
         assert!(
             matches!(
                 d,
@@ -1231,7 +1450,7 @@ mod tests {
             ),
             "{d:?}"
         );
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &[], &[]);
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
         assert!(
             matches!(
                 d,
