@@ -201,8 +201,8 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
 /// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
 /// up to 10 cm further in along the same line, 1 cm at a time, while in R_P, or else the
 /// nearest clear place within 20 cm of it; `None` when there is none (the caller then drags as
-/// the paper). A target whose straight pull sweeps through no other pillow is preferred over
-/// one that only ends clear. (Seen on the twin: a pillow dragged onto one already placed
+/// the paper). Among those that end clear, the one whose straight pull sweeps through the
+/// least of the other pillows (none, if there is such a target). (Seen on the twin: a pillow dragged onto one already placed
 /// knocked it off the bed; one dragged through another pushed that one off the near edge.)
 pub fn free_drag_target(
     mover: &Estimate,
@@ -259,11 +259,18 @@ pub fn free_drag_target(
     }
     grid.sort_by(|a, b| a.0.total_cmp(&b.0));
     candidates.extend(grid.into_iter().map(|(_, p)| p));
+    // the first that ends clear and pushes nothing on the way; else the one ending clear that
+    // pushes least (a long pull through a pillow just placed drove it off the bed), the first
+    // of equals
     candidates
         .iter()
-        .find(|p| ends_clear(p) && !path_crosses(mover, p, estimates))
-        .or_else(|| candidates.iter().find(|p| ends_clear(p)))
-        .copied()
+        .filter(|p| ends_clear(p))
+        .map(|p| (sweep_overlap_m(mover, p, estimates), *p))
+        .fold(None, |best: Option<(f64, BedPose)>, (o, p)| match best {
+            Some((b, _)) if b <= o + 1e-9 => best,
+            _ => Some((o, p)),
+        })
+        .map(|(_, p)| p)
 }
 
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
@@ -315,24 +322,34 @@ fn blocked(goal: &BedPose, mover: u32, estimates: &[Estimate]) -> bool {
 /// through another pillow's: that pillow would be pushed along (seen on the twin: a pillow
 /// pushed off its place to the bed's edge, out of view).
 fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> bool {
+    sweep_overlap_m(mover, goal, estimates) > 0.0
+}
+
+/// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
+/// while sliding straight to `goal`: about how far that pillow would be pushed.
+fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> f64 {
     let turn = pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad);
     let steps = (mover.pose.distance_m(goal) / 0.02).ceil().max(1.0) as usize;
-    estimates.iter().filter(|e| e.id != mover.id).any(|other| {
-        // a little smaller than the pillows: touching is not crossing
-        let size = (
-            0.9 * mover.size.length_m.max(other.size.length_m),
-            0.9 * mover.size.width_m.max(other.size.width_m),
-        );
-        (1..=steps).any(|k| {
+    let step_m = mover.pose.distance_m(goal) / steps as f64;
+    let overlapping = (1..=steps)
+        .filter(|&k| {
             let t = k as f64 / steps as f64;
             let at = BedPose::new(
                 mover.pose.x_m + t * (goal.x_m - mover.pose.x_m),
                 mover.pose.y_m + t * (goal.y_m - mover.pose.y_m),
                 mover.pose.theta_rad + t * turn,
             );
-            crate::serve::footprints_overlap(&at, &other.pose, size)
+            estimates.iter().filter(|e| e.id != mover.id).any(|other| {
+                // a little smaller than the pillows: touching is not crossing
+                let size = (
+                    0.9 * mover.size.length_m.max(other.size.length_m),
+                    0.9 * mover.size.width_m.max(other.size.width_m),
+                );
+                crate::serve::footprints_overlap(&at, &other.pose, size)
+            })
         })
-    })
+        .count();
+    overlapping as f64 * step_m.max(1e-3)
 }
 
 /// A via point for sliding `mover` to `goal` round the other pillows: both legs (the first
@@ -1211,6 +1228,15 @@ mod tests {
             !crate::serve::footprints_overlap(&t, &between.pose, (0.20, 0.13)),
             "{t:?}"
         );
+        // no pull that passes it (22 cm nearer): the target ending clear that pushes it least,
+        // far less than the long pulls that also end clear
+        let close = est(1, 0.30, 0.0, 0.0);
+        let crowded = [mover, close];
+        let least = free_drag_target(&mover, &r, 0.04, &crowded).unwrap();
+        let pushed = sweep_overlap_m(&mover, &least, &crowded);
+        assert!(pushed > 0.0 && pushed <= 0.06, "{least:?} pushes {pushed} m");
+        let long = BedPose::new(0.22, 0.17, 0.0);
+        assert!(sweep_overlap_m(&mover, &long, &crowded) > pushed + 0.02);
         // and the decision drags it there
         let goals = [BedPose::new(0.25, 0.20, 0.0), BedPose::new(0.24, 0.0, 0.0)];
         let (d, _) = decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default());
