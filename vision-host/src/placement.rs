@@ -1061,6 +1061,15 @@ mod tests {
         Policy::new(s, Tolerance::default())
     }
 
+    /// [`decide`] in [`regions`] with nothing tried yet.
+    fn decide_in_test_regions(
+        e: &[Estimate],
+        goals: &[BedPose],
+        s: Strategy,
+    ) -> (Decision, Vec<Option<usize>>) {
+        decide(e, goals, &regions(), &policy(s), &Tried::default())
+    }
+
     #[test]
     fn the_default_strategy_first_moves_a_pillow_whose_slide_pushes_no_other() {
         // pillow 0's straight slide to its goal passes through pillow 1; pillow 1's is clear
@@ -1339,24 +1348,12 @@ mod tests {
     fn finished_when_every_goal_is_within_epsilon() {
         let goals = [BedPose::new(0.30, 0.15, 0.0), BedPose::new(0.30, -0.15, 0.0)];
         let e = [est(0, 0.31, -0.14, 0.1), est(1, 0.30, 0.17, -0.1)];
-        let (d, goal_of) = decide(
-            &e,
-            &goals,
-            &regions(),
-            &policy(Strategy::Default),
-            &Tried::default(),
-        );
+        let (d, goal_of) = decide_in_test_regions(&e, &goals, Strategy::Default);
         assert_eq!(d, Decision::Finished);
         assert_eq!(goal_of, vec![Some(1), Some(0)]);
         // 20° off is not placed
         let e = [est(0, 0.31, -0.14, 0.35), est(1, 0.30, 0.17, -0.1)];
-        let (d, _) = decide(
-            &e,
-            &goals,
-            &regions(),
-            &policy(Strategy::Default),
-            &Tried::default(),
-        );
+        let (d, _) = decide_in_test_regions(&e, &goals, Strategy::Default);
         assert!(
             matches!(
                 d,
@@ -1375,13 +1372,7 @@ mod tests {
         // pillow 0 belongs at B's spot; pillow 1 lies on pillow 0's goal and must go first
         let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.30, 0.25, 0.0)];
         let e = [est(0, 0.20, -0.2, 0.0), est(1, 0.30, 0.02, 1.2)];
-        let (d, goal_of) = decide(
-            &e,
-            &goals,
-            &regions(),
-            &policy(Strategy::Default),
-            &Tried::default(),
-        );
+        let (d, goal_of) = decide_in_test_regions(&e, &goals, Strategy::Default);
         assert_eq!(goal_of, vec![Some(0), Some(1)]);
         assert!(
             matches!(
