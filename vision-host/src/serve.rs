@@ -302,3 +302,60 @@ pub async fn serve(
     let _ = runner.await;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pillow_protocol::geometry::{PolygonInRobot, Tolerance};
+    use pillow_protocol::operator::Strategy;
+
+    fn regions() -> Regions {
+        let rect = |x1: f64| PolygonInRobot {
+            vertices_m: vec![[0.15, -0.3], [x1, -0.3], [x1, 0.3], [0.15, 0.3]],
+        };
+        Regions {
+            pillow_height_m: 0.065,
+            resolution_m: 0.01,
+            accessible: vec![rect(0.55)],
+            placeable: vec![rect(0.42)],
+        }
+    }
+
+    fn task(goals: Vec<BedPose>) -> TaskRequest {
+        TaskRequest {
+            task_id: 1,
+            goals,
+            tolerance: Tolerance::default(),
+            strategy: Strategy::Default,
+            max_actions_per_pillow: 8,
+            max_actions: 40,
+        }
+    }
+
+    #[test]
+    fn bad_tasks_are_refused_with_the_reason_and_good_ones_accepted() {
+        let r = regions();
+        let apart = vec![BedPose::new(0.30, -0.15, 0.0), BedPose::new(0.30, 0.15, 0.0)];
+        assert_eq!(check_task(&task(apart.clone()), &r), Ok(()));
+        // side by side 10 cm apart: the 13 cm wide pillows would overlap
+        let close = vec![BedPose::new(0.30, -0.05, 0.0), BedPose::new(0.30, 0.05, 0.0)];
+        let why = check_task(&task(close), &r).unwrap_err();
+        assert!(why.contains("goals 0 and 1 overlap"), "{why}");
+        let outside = vec![BedPose::new(0.30, -0.15, 0.0), BedPose::new(0.50, 0.15, 0.0)];
+        let why = check_task(&task(outside), &r).unwrap_err();
+        assert!(why.contains("goal 1") && why.contains("outside R_P"), "{why}");
+        assert!(check_task(&task(vec![]), &r).unwrap_err().contains("no goals"));
+        let nan = vec![BedPose::new(f64::NAN, 0.0, 0.0)];
+        assert!(
+            check_task(&task(nan), &r)
+                .unwrap_err()
+                .contains("not a finite pose")
+        );
+        let mut loose = task(apart.clone());
+        loose.tolerance.position_m = 0.0;
+        assert!(check_task(&loose, &r).unwrap_err().contains("tolerance"));
+        let mut none = task(apart);
+        none.max_actions = 0;
+        assert!(check_task(&none, &r).unwrap_err().contains("at least 1"));
+    }
+}
