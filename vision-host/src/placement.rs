@@ -198,6 +198,20 @@ pub fn drag_target(pose: &BedPose, regions: &Regions, margin_m: f64) -> Option<B
     None
 }
 
+/// The point and the four `margin_m` away from it along x and y are all in R_P (the edge checks
+/// its targets the same way).
+fn placeable_within(regions: &Regions, x: f64, y: f64, margin_m: f64) -> bool {
+    [
+        (0.0, 0.0),
+        (margin_m, 0.0),
+        (-margin_m, 0.0),
+        (0.0, margin_m),
+        (0.0, -margin_m),
+    ]
+    .iter()
+    .all(|(dx, dy)| regions.in_placeable(x + dx, y + dy))
+}
+
 /// The drag target for `mover` clear of the other pillows: where [`drag_target`] puts it, or
 /// up to 10 cm further in along the same line, 1 cm at a time, while in R_P, or else the
 /// nearest clear place within 20 cm of it; `None` when there is none (the caller then drags as
@@ -224,11 +238,7 @@ pub fn free_drag_target(
     };
     // the edge wants the target 2 cm inside R_P along each axis (its grid; the hello's
     // polygon is simplified to 1 cm): 3 cm here
-    let inside = |p: &BedPose| {
-        [(0.0, 0.0), (0.03, 0.0), (-0.03, 0.0), (0.0, 0.03), (0.0, -0.03)]
-            .iter()
-            .all(|(dx, dy)| regions.in_placeable(p.x_m + dx, p.y_m + dy))
-    };
+    let inside = |p: &BedPose| placeable_within(regions, p.x_m, p.y_m, 0.03);
     let mut candidates: Vec<BedPose> = Vec::new();
     let mut r = r0;
     while r > (r0 - 0.10).max(0.05) {
@@ -283,11 +293,7 @@ pub fn off_centre_grasp(
     goal: &BedPose,
     regions: &Regions,
 ) -> Option<[f64; 2]> {
-    let inside = |x: f64, y: f64| {
-        [(0.0, 0.0), (0.01, 0.0), (-0.01, 0.0), (0.0, 0.01), (0.0, -0.01)]
-            .iter()
-            .all(|(dx, dy)| regions.in_placeable(x + dx, y + dy))
-    };
+    let inside = |x: f64, y: f64| placeable_within(regions, x, y, 0.01);
     let at = |p: &BedPose, o: [f64; 2]| {
         let (s, c) = p.theta_rad.sin_cos();
         (p.x_m + c * o[0] - s * o[1], p.y_m + s * o[0] + c * o[1])
@@ -366,11 +372,6 @@ pub fn detour(
         (mover.pose.x_m + goal.x_m) / 2.0,
         (mover.pose.y_m + goal.y_m) / 2.0,
     );
-    let inside = |x: f64, y: f64| {
-        [(0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.0, 0.02), (0.0, -0.02)]
-            .iter()
-            .all(|(dx, dy)| regions.in_placeable(x + dx, y + dy))
-    };
     let mut best: Option<(f64, BedPose)> = None;
     for i in -8i32..=8 {
         for j in -8i32..=8 {
@@ -380,7 +381,9 @@ pub fn detour(
                 mover.pose.theta_rad + turn / 2.0,
             );
             let length = mover.pose.distance_m(&via) + via.distance_m(goal);
-            if best.as_ref().is_some_and(|(b, _)| length >= *b) || !inside(via.x_m, via.y_m) {
+            if best.as_ref().is_some_and(|(b, _)| length >= *b)
+                || !placeable_within(regions, via.x_m, via.y_m, 0.02)
+            {
                 continue;
             }
             let at_via = Estimate { pose: via, ..*mover };
@@ -447,7 +450,7 @@ pub fn decide(
             action_for(&estimates[i], &goals[g], estimates, regions, policy, tried).map(|a| (i, a))
         })
         .collect();
-    candidates.sort_by_key(|(i, action)| {
+    candidates.sort_by_cached_key(|(i, action)| {
         let e = &estimates[*i];
         let g = goal_of[*i].unwrap_or(0);
         let crosses = policy.strategy == Strategy::Default
