@@ -121,6 +121,9 @@ pub struct Policy {
     pub overshoot_rad: f64,
     /// A drag's target lies this far inside R_P along the pull.
     pub drag_margin_m: f64,
+    /// The share of ε a pillow is first aimed at, on the estimates ([`is_placed`]): 0.85 for
+    /// the default strategy, 1 (ε itself) for the paper's.
+    pub aim: f64,
 }
 
 impl Policy {
@@ -134,6 +137,10 @@ impl Policy {
             overshoot_m: 0.03,
             overshoot_rad: 12f64.to_radians(),
             drag_margin_m: 0.04,
+            aim: match strategy {
+                Strategy::Paper => 1.0,
+                Strategy::Default => 0.85,
+            },
         }
     }
 }
@@ -223,6 +230,7 @@ pub fn free_drag_target(
     regions: &Regions,
     margin_m: f64,
     estimates: &[Estimate],
+    then_to: Option<&BedPose>,
 ) -> Option<BedPose> {
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
@@ -269,13 +277,20 @@ pub fn free_drag_target(
     }
     grid.sort_by(|a, b| a.0.total_cmp(&b.0));
     candidates.extend(grid.into_iter().map(|(_, p)| p));
-    // the first that ends clear and pushes nothing on the way; else the one ending clear that
-    // pushes least (a long pull through a pillow just placed drove it off the bed), the first
-    // of equals
+    // the first that ends clear and pushes nothing on the way, nor on the slide from there to
+    // `then_to` (the pillow's goal); else the one ending clear that pushes least (a long pull
+    // through a pillow just placed drove it off the bed; a drag to the near side of a placed
+    // pillow left a slide through it), the first of equals
+    let push = |p: &BedPose| {
+        let after = then_to.map_or(0.0, |goal| {
+            sweep_overlap_m(&Estimate { pose: *p, ..*mover }, goal, estimates)
+        });
+        sweep_overlap_m(mover, p, estimates) + after
+    };
     candidates
         .iter()
         .filter(|p| ends_clear(p))
-        .map(|p| (sweep_overlap_m(mover, p, estimates), *p))
+        .map(|p| (push(p), *p))
         .fold(None, |best: Option<(f64, BedPose)>, (o, p)| match best {
             Some((b, _)) if b <= o + 1e-9 => best,
             _ => Some((o, p)),
@@ -372,38 +387,34 @@ pub fn detour(
         (mover.pose.x_m + goal.x_m) / 2.0,
         (mover.pose.y_m + goal.y_m) / 2.0,
     );
+    // the angle at the via: halfway, as at the start, as at the goal, or the long side along
+    // the way (narrowest to pass between pillows); the first that clears, in that order
+    let (dx, dy) = (goal.x_m - mover.pose.x_m, goal.y_m - mover.pose.y_m);
+    let along = dy.atan2(dx);
+    let angles = [
+        mover.pose.theta_rad + turn / 2.0,
+        mover.pose.theta_rad,
+        goal.theta_rad,
+        along,
+    ];
     let mut best: Option<(f64, BedPose)> = None;
     for i in -8i32..=8 {
         for j in -8i32..=8 {
-            let via = BedPose::new(
-                mx + 0.02 * i as f64,
-                my + 0.02 * j as f64,
-                mover.pose.theta_rad + turn / 2.0,
-            );
-            let length = mover.pose.distance_m(&via) + via.distance_m(goal);
-            if best.as_ref().is_some_and(|(b, _)| length >= *b)
-                || !placeable_within(regions, via.x_m, via.y_m, 0.02)
-            {
+            let (x, y) = (mx + 0.02 * i as f64, my + 0.02 * j as f64);
+            let length = (x - mover.pose.x_m).hypot(y - mover.pose.y_m) + (x - goal.x_m).hypot(y - goal.y_m);
+            if best.as_ref().is_some_and(|(b, _)| length >= *b) || !placeable_within(regions, x, y, 0.02) {
                 continue;
             }
-            let at_via = Estimate { pose: via, ..*mover };
-            if !path_crosses(mover, &via, estimates) && !path_crosses(&at_via, goal, estimates) {
+            let clear = angles.iter().map(|a| BedPose::new(x, y, *a)).find(|via| {
+                let at_via = Estimate { pose: *via, ..*mover };
+                !path_crosses(mover, via, estimates) && !path_crosses(&at_via, goal, estimates)
+            });
+            if let Some(via) = clear {
                 best = Some((length, via));
             }
         }
     }
     best.map(|(_, v)| v)
-}
-
-/// Whether a Pillow Move's slide, through its via if it has one, sweeps through another pillow.
-fn move_crosses(mover: &Estimate, m: &PillowMove, estimates: &[Estimate]) -> bool {
-    match m.via {
-        Some(via) => {
-            let at_via = Estimate { pose: via, ..*mover };
-            path_crosses(mover, &via, estimates) || path_crosses(&at_via, &m.target, estimates)
-        }
-        None => path_crosses(mover, &m.target, estimates),
-    }
 }
 
 /// What the task has learnt about particular pillows (by id) from the edge's answers.
@@ -419,9 +430,18 @@ pub struct Tried {
     pub drag_first: Vec<u32>,
     /// A Move through a via (a detour or the fine move's overshoot) was refused: straight.
     pub straight: Vec<u32>,
+    /// Acted on while already within ε of its goal (to get within [`Policy::aim`] of it):
+    /// within ε is enough from now on.
+    pub refined: Vec<u32>,
 }
 
 /// Decides the next action. `tried.given_up` pillows are not acted on again.
+///
+/// The `paper` strategy takes the first candidate by id. The `default` strategy looks ahead:
+/// for each candidate it plays the rest of the task out on the estimates (every later step the
+/// first candidate, each action ending exactly where it aims) and takes the candidate whose
+/// plan slides pillows through others least (seen on the twin: a pillow placed first on the
+/// other's way was pushed off the bed by that pillow's later slide or drag).
 pub fn decide(
     estimates: &[Estimate],
     goals: &[BedPose],
@@ -429,43 +449,29 @@ pub fn decide(
     policy: &Policy,
     tried: &Tried,
 ) -> (Decision, Vec<Option<usize>>) {
-    let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
-    let placed =
-        |i: usize| goal_of[i].is_some_and(|g| policy.tolerance.accepts(&estimates[i].pose, &goals[g]));
-    let covered = goals
-        .iter()
-        .enumerate()
-        .filter(|(g, _)| (0..estimates.len()).any(|i| goal_of[i] == Some(*g) && placed(i)))
-        .count();
-    if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
-        return (Decision::Finished, goal_of);
-    }
-    // candidates: assigned, not placed, not given up, with the action each would get;
-    // unblocked goals first, then (default strategy) those whose action slides the pillow
-    // through no other, then by id
-    let mut candidates: Vec<(usize, Action)> = (0..estimates.len())
-        .filter(|&i| goal_of[i].is_some() && !placed(i) && !tried.given_up.contains(&estimates[i].id))
-        .filter_map(|i| {
-            let g = goal_of[i].unwrap_or(0);
-            action_for(&estimates[i], &goals[g], estimates, regions, policy, tried).map(|a| (i, a))
-        })
-        .collect();
-    candidates.sort_by_cached_key(|(i, action)| {
-        let e = &estimates[*i];
-        let g = goal_of[*i].unwrap_or(0);
-        let crosses = policy.strategy == Strategy::Default
-            && match action {
-                Action::PillowMove(m) => move_crosses(e, m, estimates),
-                _ => path_crosses(e, &action_end(action, &goals[g]), estimates),
-            };
-        (blocked(&goals[g], e.id, estimates), crosses, e.id)
-    });
-    match candidates.into_iter().next() {
-        Some((i, action)) => (
+    let (ordered, goal_of) = match candidates(estimates, goals, regions, policy, tried) {
+        Candidates::Finished(goal_of) => return (Decision::Finished, goal_of),
+        Candidates::Ordered(c, goal_of) => (c, goal_of),
+    };
+    let pick = if policy.strategy == Strategy::Default && ordered.len() > 1 {
+        // the unblocked ones first (a blocked goal waits for the pillow on it)
+        let unblocked = ordered.iter().filter(|c| !c.blocked).count();
+        let pool = if unblocked > 0 { unblocked } else { ordered.len() };
+        let costs: Vec<f64> = ordered[..pool]
+            .iter()
+            .map(|c| plan_push_m(estimates, goals, regions, policy, tried, c))
+            .collect();
+        // the least pushing plan; the greedy order among equals
+        (0..pool).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
+    } else {
+        0
+    };
+    match ordered.into_iter().nth(pick) {
+        Some(c) => (
             Decision::Act {
-                pillow: estimates[i].id,
-                goal: goal_of[i].unwrap_or(0),
-                action,
+                pillow: estimates[c.index].id,
+                goal: c.goal,
+                action: c.action,
             },
             goal_of,
         ),
@@ -473,12 +479,120 @@ pub fn decide(
     }
 }
 
-/// Where an action leaves its pillow (the goal for a move, the target for a drag).
-fn action_end(action: &Action, goal: &BedPose) -> BedPose {
+/// One pillow that could be acted on now, with the action it would get.
+#[derive(Debug, Clone)]
+struct Candidate {
+    /// Into the estimates.
+    index: usize,
+    goal: usize,
+    action: Action,
+    /// Another pillow lies on its goal.
+    blocked: bool,
+}
+
+enum Candidates {
+    Finished(Vec<Option<usize>>),
+    /// Best first (the greedy order), and the assignment.
+    Ordered(Vec<Candidate>, Vec<Option<usize>>),
+}
+
+/// Whether pillow `i` counts as placed: within ε of its goal on the estimates. The default
+/// strategy aims at [`Policy::aim`] of ε (an estimate is off by a few millimetres and a
+/// degree or two: seen on the twin, pillows estimated just inside ε were just outside it) and
+/// accepts ε itself once it has acted on the pillow from inside ε ([`Tried::refined`]).
+fn is_placed(e: &Estimate, goal: &BedPose, policy: &Policy, tried: &Tried) -> bool {
+    let t = policy.tolerance;
+    let aim = Tolerance {
+        position_m: t.position_m * policy.aim,
+        angle_rad: t.angle_rad * policy.aim,
+    };
+    aim.accepts(&e.pose, goal) || (tried.refined.contains(&e.id) && t.accepts(&e.pose, goal))
+}
+
+/// The candidates in the greedy order: unblocked goals first, then (default strategy) those
+/// whose action slides the pillow through no other, then by id.
+fn candidates(
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    regions: &Regions,
+    policy: &Policy,
+    tried: &Tried,
+) -> Candidates {
+    let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
+    let placed = |i: usize| goal_of[i].is_some_and(|g| is_placed(&estimates[i], &goals[g], policy, tried));
+    let covered = goals
+        .iter()
+        .enumerate()
+        .filter(|(g, _)| (0..estimates.len()).any(|i| goal_of[i] == Some(*g) && placed(i)))
+        .count();
+    if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
+        return Candidates::Finished(goal_of);
+    }
+    let mut c: Vec<(Candidate, bool)> = (0..estimates.len())
+        .filter(|&i| goal_of[i].is_some() && !placed(i) && !tried.given_up.contains(&estimates[i].id))
+        .filter_map(|i| {
+            let g = goal_of[i]?;
+            let e = &estimates[i];
+            let action = action_for(e, &goals[g], estimates, regions, policy, tried)?;
+            let crosses = policy.strategy == Strategy::Default && action_push_m(e, &action, estimates) > 0.0;
+            let blocked = blocked(&goals[g], e.id, estimates);
+            Some((
+                Candidate {
+                    index: i,
+                    goal: g,
+                    action,
+                    blocked,
+                },
+                crosses,
+            ))
+        })
+        .collect();
+    c.sort_by_key(|(c, crosses)| (c.blocked, *crosses, estimates[c.index].id));
+    Candidates::Ordered(c.into_iter().map(|(c, _)| c).collect(), goal_of)
+}
+
+/// How far a plan starting with `first` slides pillows through others, summed over its steps
+/// ([`sweep_overlap_m`]): `first`, then each later step the greedy first candidate on the
+/// estimates with every action ending where it aims, until the task would finish (at most two
+/// steps per pillow).
+fn plan_push_m(
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    regions: &Regions,
+    policy: &Policy,
+    tried: &Tried,
+    first: &Candidate,
+) -> f64 {
+    let mut sim = estimates.to_vec();
+    let mut push = 0.0;
+    let mut step = Some((first.index, first.action.clone()));
+    for _ in 0..2 * estimates.len() + 1 {
+        let Some((i, action)) = step.take() else { break };
+        push += action_push_m(&sim[i], &action, &sim);
+        sim[i].pose = target_of(&action);
+        step = match candidates(&sim, goals, regions, policy, tried) {
+            Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
+            Candidates::Finished(_) => None,
+        };
+    }
+    push
+}
+
+/// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
+/// Move's via if it has one.
+fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate]) -> f64 {
     match action {
-        Action::PillowMove(m) => m.target,
-        Action::PillowDrag(d) => d.target,
-        _ => *goal,
+        Action::PillowMove(PillowMove {
+            via: Some(via),
+            target,
+            ..
+        }) => {
+            let at_via = Estimate { pose: *via, ..*mover };
+            sweep_overlap_m(mover, via, estimates) + sweep_overlap_m(&at_via, target, estimates)
+        }
+        Action::PillowMove(m) => sweep_overlap_m(mover, &m.target, estimates),
+        Action::PillowDrag(d) => sweep_overlap_m(mover, &d.target, estimates),
+        _ => 0.0,
     }
 }
 
@@ -529,7 +643,7 @@ fn action_for(
     // default: clear of the other pillows where there is such a place, else as the paper
     // (once: a rejected one falls back, in `run_task`, through `tried.no_offset`)
     let target = ours
-        .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates))
+        .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates, Some(goal)))
         .flatten()
         .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m))?;
     Some(Action::PillowDrag(PillowDrag {
@@ -771,6 +885,18 @@ pub async fn run_task(
             })
             .collect();
         observer.iteration(iteration, &frame, &perceived, &estimates, &task.goals);
+        for s in &perceived.seen {
+            if let Err(e) = &s.fit {
+                tracing::debug!(
+                    iteration,
+                    confidence = s.detection.confidence,
+                    cx_px = s.detection.cx_px,
+                    cy_px = s.detection.cy_px,
+                    "a detection without a pose: {e}"
+                );
+            }
+        }
+        tracing::debug!(iteration, detections = perceived.seen.len(), "detected");
         for e in &estimates {
             tracing::debug!(
                 iteration,
@@ -905,6 +1031,14 @@ pub async fn run_task(
             );
             observer.progress(&p);
             return Ok(p);
+        }
+        if estimates
+            .iter()
+            .any(|e| e.id == pillow && policy.tolerance.accepts(&e.pose, &task.goals[goal]))
+            && !tried.refined.contains(&pillow)
+        {
+            // within ε but not yet within the aim: this one try, then ε is enough
+            tried.refined.push(pillow);
         }
         let what = crate::edge_link::action_name(&action);
         let p = make(
@@ -1107,12 +1241,12 @@ mod tests {
     fn a_drag_stops_short_of_another_pillow() {
         let r = regions();
         let mover = est(0, 0.50, 0.0, 0.0);
-        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover)).unwrap();
+        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None).unwrap();
         assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
         // a pillow lying where the drag would end: the target moves clear of it, still in R_P
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
-        let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
         assert!(
             t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m),
             "{t:?}"
@@ -1123,7 +1257,7 @@ mod tests {
             .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
             .chain([mover])
             .collect();
-        let beside = free_drag_target(&mover, &r, 0.04, &wall).unwrap();
+        let beside = free_drag_target(&mover, &r, 0.04, &wall, None).unwrap();
         assert!(
             beside.y_m.abs() >= 0.15 && beside.distance_m(&alone) <= 0.20 + 1e-9,
             "{beside:?}"
@@ -1140,7 +1274,7 @@ mod tests {
             .map(|(n, (k, y))| est(10 + n as u32, 0.16 + 0.05 * k as f64, y, 0.0))
             .chain([mover])
             .collect();
-        assert_eq!(free_drag_target(&mover, &r, 0.04, &boxed), None);
+        assert_eq!(free_drag_target(&mover, &r, 0.04, &boxed, None), None);
     }
 
     #[test]
@@ -1233,7 +1367,7 @@ mod tests {
             path_crosses(&mover, &straight, &both),
             "the paper's pull pushes it along"
         );
-        let t = free_drag_target(&mover, &r, 0.04, &both).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
         assert!(!path_crosses(&mover, &t, &both), "{t:?}");
         assert!(r.in_placeable(t.x_m, t.y_m), "{t:?}");
         assert!(
@@ -1244,7 +1378,7 @@ mod tests {
         // far less than the long pulls that also end clear
         let close = est(1, 0.30, 0.0, 0.0);
         let crowded = [mover, close];
-        let least = free_drag_target(&mover, &r, 0.04, &crowded).unwrap();
+        let least = free_drag_target(&mover, &r, 0.04, &crowded, None).unwrap();
         let pushed = sweep_overlap_m(&mover, &least, &crowded);
         assert!(pushed > 0.0 && pushed <= 0.06, "{least:?} pushes {pushed} m");
         let long = BedPose::new(0.22, 0.17, 0.0);
@@ -1480,6 +1614,95 @@ mod tests {
                 }
             ),
             "{d:?}"
+        );
+    }
+
+    #[test]
+    fn the_default_looks_ahead_and_first_moves_the_pillow_whose_way_the_other_goal_bars() {
+        // B (id 0) slides onto a goal right across A's way along the bed; A (id 1)
+        // slides past B's present spot. B first, then A's slide must push B off its goal
+        // (no way round it fits in R_P); A first, neither pushes the other.
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        let e = [est(0, 0.20, 0.0, 0.0), est(1, 0.35, 0.22, half_turn)];
+        let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.35, -0.22, half_turn)];
+        let r = regions();
+        let (d, goal_of) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        assert_eq!(
+            goal_of,
+            vec![Some(0), Some(1)],
+            "the assignment this case is about"
+        );
+        let Candidates::Ordered(greedy, _) =
+            candidates(&e, &goals, &r, &policy(Strategy::Default), &Tried::default())
+        else {
+            panic!("not finished")
+        };
+        assert_eq!(greedy[0].index, 0, "without looking ahead B would go first");
+        let at_goal = [est(0, 0.30, 0.0, 0.0), e[1]];
+        assert!(path_crosses(&at_goal[1], &goals[1], &at_goal));
+        assert_eq!(detour(&at_goal[1], &goals[1], &at_goal, &r), None);
+        assert!(
+            matches!(
+                d,
+                Decision::Act {
+                    pillow: 1,
+                    goal: 1,
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
+        // the paper's process does not look ahead
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
+        assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
+    }
+
+    #[test]
+    fn the_default_aims_inside_epsilon_and_accepts_epsilon_once_it_has_tried() {
+        let goals = [BedPose::new(0.30, 0.0, 0.0)];
+        // 14° off: within ε (15°), outside 0.85 ε
+        let e = [est(0, 0.30, 0.0, 14f64.to_radians())];
+        let r = regions();
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        match d {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => assert!(m.via.is_some(), "a fine move: {m:?}"),
+            other => panic!("{other:?}"),
+        }
+        let refined = Tried {
+            refined: vec![0],
+            ..Tried::default()
+        };
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &refined);
+        assert_eq!(d, Decision::Finished);
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
+        assert_eq!(d, Decision::Finished);
+        // outside ε it is never accepted
+        let off = [est(0, 0.30, 0.0, 16f64.to_radians())];
+        let (d, _) = decide(&off, &goals, &r, &policy(Strategy::Default), &refined);
+        assert!(matches!(d, Decision::Act { .. }), "{d:?}");
+    }
+
+    #[test]
+    fn a_drag_target_is_chosen_for_the_slide_that_follows_it_too() {
+        // the radial target leaves a slide to the goal through the pillow placed beside it
+        let r = regions();
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        let mover = est(0, 0.48, 0.10, half_turn);
+        let placed = est(1, 0.37, -0.12, 0.0);
+        let both = [mover, placed];
+        let goal = BedPose::new(0.20, -0.22, half_turn);
+        let after = |t: BedPose| sweep_overlap_m(&Estimate { pose: t, ..mover }, &goal, &both);
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
+        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal)).unwrap();
+        assert!(after(plain) > 0.0, "the case: {plain:?}");
+        assert_eq!(after(chosen), 0.0, "{chosen:?}");
+        assert_eq!(
+            sweep_overlap_m(&mover, &chosen, &both),
+            0.0,
+            "the pull itself is clear"
         );
     }
 }
