@@ -231,6 +231,7 @@ pub fn free_drag_target(
     margin_m: f64,
     estimates: &[Estimate],
     then_to: Option<&BedPose>,
+    line_only: bool,
 ) -> Option<BedPose> {
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
@@ -261,9 +262,13 @@ pub fn free_drag_target(
     }
     // off the line: places in R_P within 20 cm of the first target, nearest first (the pull
     // need not be radial; the edge checks every step of it)
+    // (`line_only`: after the edge refused one off the line, only along it)
     let mut grid: Vec<(f64, BedPose)> = Vec::new();
     for i in -10i32..=10 {
         for j in -10i32..=10 {
+            if line_only {
+                break;
+            }
             let p = BedPose::new(
                 first.x_m + 0.02 * i as f64,
                 first.y_m + 0.02 * j as f64,
@@ -287,15 +292,20 @@ pub fn free_drag_target(
         });
         sweep_overlap_m(mover, p, estimates) + after
     };
-    candidates
-        .iter()
-        .filter(|p| ends_clear(p))
-        .map(|p| (push(p), *p))
-        .fold(None, |best: Option<(f64, BedPose)>, (o, p)| match best {
-            Some((b, _)) if b <= o + 1e-9 => best,
-            _ => Some((o, p)),
-        })
-        .map(|(_, p)| p)
+    // none ends clear: the one that pushes least, ending on another pillow included (before,
+    // the radial target regardless; seen on the twin dropping a dragged pillow on one placed)
+    let best = |clear: bool| {
+        candidates
+            .iter()
+            .filter(|p| !clear || ends_clear(p))
+            .map(|p| (push(p), *p))
+            .fold(None, |best: Option<(f64, BedPose)>, (o, p)| match best {
+                Some((b, _)) if b <= o + 1e-9 => best,
+                _ => Some((o, p)),
+            })
+            .map(|(_, p)| p)
+    };
+    best(true).or_else(|| best(false))
 }
 
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
@@ -332,11 +342,21 @@ pub fn off_centre_grasp(
     })
 }
 
-/// The goal a pillow is meant for is blocked while another pillow lies on it.
-fn blocked(goal: &BedPose, mover: u32, estimates: &[Estimate]) -> bool {
-    estimates
-        .iter()
-        .any(|e| e.id != mover && e.pose.distance_m(goal) < 0.5 * e.size.width_m.max(0.08) + 0.05)
+/// The goal a pillow is meant for is blocked while another pillow lies on it: its centre near
+/// the goal or (default strategy) its footprint over the mover's footprint at the goal (seen
+/// on the twin: a turned neighbour's corner reached over a goal, and the Move pushed it off
+/// the bed).
+fn blocked(goal: &BedPose, mover: &Estimate, estimates: &[Estimate], strategy: Strategy) -> bool {
+    estimates.iter().filter(|e| e.id != mover.id).any(|e| {
+        e.pose.distance_m(goal) < 0.5 * e.size.width_m.max(0.08) + 0.05
+            || (strategy == Strategy::Default && {
+                let size = (
+                    0.9 * mover.size.length_m.max(e.size.length_m),
+                    0.9 * mover.size.width_m.max(e.size.width_m),
+                );
+                crate::serve::footprints_overlap(goal, &e.pose, size)
+            })
+    })
 }
 
 /// Whether sliding `mover` straight to `goal` (turning on the way) sweeps its footprint
@@ -535,7 +555,7 @@ fn candidates(
             let e = &estimates[i];
             let action = action_for(e, &goals[g], estimates, regions, policy, tried)?;
             let crosses = policy.strategy == Strategy::Default && action_push_m(e, &action, estimates) > 0.0;
-            let blocked = blocked(&goals[g], e.id, estimates);
+            let blocked = blocked(&goals[g], e, estimates, policy.strategy);
             Some((
                 Candidate {
                     index: i,
@@ -617,10 +637,25 @@ fn action_for(
         let mut m = pillow_move(pillow, *goal, policy);
         if tried.straight.contains(&e.id) {
             m.via = None;
-        } else if policy.strategy == Strategy::Default && m.via.is_none() && path_crosses(e, goal, estimates)
-        {
-            // default: a slide that would push another pillow goes round it where it can
-            m.via = detour(e, goal, estimates, regions);
+        } else if policy.strategy == Strategy::Default {
+            match m.via {
+                // a slide that would push another pillow goes round it where it can
+                None if path_crosses(e, goal, estimates) => m.via = detour(e, goal, estimates, regions),
+                // a fine move overshoots away from the pillow's side instead of into a
+                // neighbour beyond the goal: back first, then up to the goal (seen on the
+                // twin: two pillows on adjacent goals pushed each other off, Move after Move)
+                Some(via) => {
+                    let back =
+                        BedPose::new(2.0 * goal.x_m - via.x_m, 2.0 * goal.y_m - via.y_m, via.theta_rad);
+                    let with = |v: BedPose| Action::PillowMove(PillowMove { via: Some(v), ..m });
+                    if placeable_within(regions, back.x_m, back.y_m, 0.02)
+                        && action_push_m(e, &with(back), estimates) < action_push_m(e, &with(via), estimates)
+                    {
+                        m.via = Some(back);
+                    }
+                }
+                None => {}
+            }
         }
         return Some(Action::PillowMove(m));
     }
@@ -640,10 +675,14 @@ fn action_for(
             speed_percent: policy.speed_percent,
         }));
     }
-    // default: clear of the other pillows where there is such a place, else as the paper
-    // (once: a rejected one falls back, in `run_task`, through `tried.no_offset`)
-    let target = ours
-        .then(|| free_drag_target(e, regions, policy.drag_margin_m, estimates, Some(goal)))
+    // default: clear of the other pillows where there is such a place, else where it pushes
+    // least; once refused by the edge (`tried.no_offset`, set in `run_task`), only along the
+    // paper's line towards the base; the paper: that line's target
+    let target = (policy.strategy == Strategy::Default)
+        .then(|| {
+            let line_only = tried.no_offset.contains(&e.id);
+            free_drag_target(e, regions, policy.drag_margin_m, estimates, Some(goal), line_only)
+        })
         .flatten()
         .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m))?;
     Some(Action::PillowDrag(PillowDrag {
@@ -1040,6 +1079,7 @@ pub async fn run_task(
             // within ε but not yet within the aim: this one try, then ε is enough
             tried.refined.push(pillow);
         }
+        tracing::debug!(iteration, pillow, goal, "action: {action:?}");
         let what = crate::edge_link::action_name(&action);
         let p = make(
             TaskState::Running,
@@ -1241,12 +1281,12 @@ mod tests {
     fn a_drag_stops_short_of_another_pillow() {
         let r = regions();
         let mover = est(0, 0.50, 0.0, 0.0);
-        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None).unwrap();
+        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None, false).unwrap();
         assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
         // a pillow lying where the drag would end: the target moves clear of it, still in R_P
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
-        let t = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
         assert!(
             t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m),
             "{t:?}"
@@ -1257,7 +1297,7 @@ mod tests {
             .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
             .chain([mover])
             .collect();
-        let beside = free_drag_target(&mover, &r, 0.04, &wall, None).unwrap();
+        let beside = free_drag_target(&mover, &r, 0.04, &wall, None, false).unwrap();
         assert!(
             beside.y_m.abs() >= 0.15 && beside.distance_m(&alone) <= 0.20 + 1e-9,
             "{beside:?}"
@@ -1267,14 +1307,17 @@ mod tests {
                 .iter()
                 .all(|w| !crate::serve::footprints_overlap(&beside, &w.pose, (0.20, 0.13)))
         );
-        // walled in on every side within 20 cm: none (the caller drags as the paper does)
+        // walled in on every side within 20 cm: none ends clear; the one that pushes least
         let boxed: Vec<Estimate> = (0..6)
             .flat_map(|k| [-0.15, 0.0, 0.15].map(|y| (k, y)))
             .enumerate()
             .map(|(n, (k, y))| est(10 + n as u32, 0.16 + 0.05 * k as f64, y, 0.0))
             .chain([mover])
             .collect();
-        assert_eq!(free_drag_target(&mover, &r, 0.04, &boxed, None), None);
+        let least = free_drag_target(&mover, &r, 0.04, &boxed, None, false).unwrap();
+        let radial = drag_target(&mover.pose, &r, 0.04).unwrap();
+        let push = |t: &BedPose| sweep_overlap_m(&mover, t, &boxed);
+        assert!(push(&least) <= push(&radial), "{least:?} {radial:?}");
     }
 
     #[test]
@@ -1367,7 +1410,7 @@ mod tests {
             path_crosses(&mover, &straight, &both),
             "the paper's pull pushes it along"
         );
-        let t = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
         assert!(!path_crosses(&mover, &t, &both), "{t:?}");
         assert!(r.in_placeable(t.x_m, t.y_m), "{t:?}");
         assert!(
@@ -1378,7 +1421,7 @@ mod tests {
         // far less than the long pulls that also end clear
         let close = est(1, 0.30, 0.0, 0.0);
         let crowded = [mover, close];
-        let least = free_drag_target(&mover, &r, 0.04, &crowded, None).unwrap();
+        let least = free_drag_target(&mover, &r, 0.04, &crowded, None, false).unwrap();
         let pushed = sweep_overlap_m(&mover, &least, &crowded);
         assert!(pushed > 0.0 && pushed <= 0.06, "{least:?} pushes {pushed} m");
         let long = BedPose::new(0.22, 0.17, 0.0);
@@ -1695,8 +1738,8 @@ mod tests {
         let both = [mover, placed];
         let goal = BedPose::new(0.20, -0.22, half_turn);
         let after = |t: BedPose| sweep_overlap_m(&Estimate { pose: t, ..mover }, &goal, &both);
-        let plain = free_drag_target(&mover, &r, 0.04, &both, None).unwrap();
-        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal)).unwrap();
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
+        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal), false).unwrap();
         assert!(after(plain) > 0.0, "the case: {plain:?}");
         assert_eq!(after(chosen), 0.0, "{chosen:?}");
         assert_eq!(
@@ -1704,5 +1747,38 @@ mod tests {
             0.0,
             "the pull itself is clear"
         );
+    }
+
+    #[test]
+    fn a_fine_move_overshoots_away_from_a_neighbour_beyond_its_goal() {
+        // 1.5 cm short of a goal whose far side touches another pillow
+        let goal = BedPose::new(0.30, 0.0, 0.0);
+        let e = [est(0, 0.30, -0.015, 0.0), est(1, 0.30, 0.14, 0.0)];
+        let m = match action_for(
+            &e[0],
+            &goal,
+            &e,
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried::default(),
+        ) {
+            Some(Action::PillowMove(m)) => m,
+            other => panic!("{other:?}"),
+        };
+        let via = m.via.expect("a fine move");
+        assert!(via.y_m < goal.y_m - 0.02, "backs off first: {via:?}");
+        // alone, it overshoots past the goal
+        let alone = match action_for(
+            &e[0],
+            &goal,
+            &e[..1],
+            &regions(),
+            &policy(Strategy::Default),
+            &Tried::default(),
+        ) {
+            Some(Action::PillowMove(m)) => m,
+            other => panic!("{other:?}"),
+        };
+        assert!(alone.via.expect("a fine move").y_m > goal.y_m + 0.02);
     }
 }
