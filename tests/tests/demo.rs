@@ -2,7 +2,8 @@
 //! whole stack (twin, edge controller, vision host: calibrate, then run), every run ends and the
 //! JSON report parses; `demo --serve` keeps a stack up for the operator commands, where a goal
 //! outside R_P is rejected with a reason naming R_P, a robot that is not alive is refused before
-//! submitting, a task runs to its end without anyone querying the twin's `sim/*` keys, a robot
+//! submitting, a second vision host for an owned robot refuses to start, a task runs to its end
+//! without anyone querying the twin's `sim/*` keys, a robot
 //! that fails every command (learning mode switched on at it) has each failure reported and
 //! retried within the task's bounds, and Ctrl-C takes every child process down.
 //!
@@ -263,6 +264,39 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
     assert!(
         text.contains("edge:      alive") && text.contains("owner:     vision-host"),
         "{text}"
+    );
+
+    // A second vision host for the same robot, under another host id, refuses to start: the
+    // robot is owned (its own check of the edge's hello, before any claim).
+    let second = Command::new(bin("vision-host", "vision-host").unwrap())
+        .args([
+            "run",
+            "--robot",
+            "demo-1",
+            "--host-id",
+            "vision-host-2",
+            "--rerun",
+            "off",
+        ])
+        .args(["--connect", &endpoint])
+        .arg("--calibration")
+        .arg(dir.join("calibration.toml"))
+        .arg("--model")
+        .arg(&model)
+        .current_dir(workspace_root())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&second.stdout).to_string() + &String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "a second host started:\n{text}");
+    assert!(
+        text.contains("robot demo-1 is owned by host vision-host"),
+        "{text}"
+    );
+    let (_, text) = run(&["status", "--robot", "demo-1"]);
+    assert!(
+        text.contains("owner:     vision-host") && !text.contains("vision-host-2"),
+        "the owner is unchanged:\n{text}"
     );
 
     // Only the bench and tests read the twin's sim/* keys. A spy queryable on every robot's

@@ -637,25 +637,10 @@ fn action_for(
         let mut m = pillow_move(pillow, *goal, policy);
         if tried.straight.contains(&e.id) {
             m.via = None;
-        } else if policy.strategy == Strategy::Default {
-            match m.via {
-                // a slide that would push another pillow goes round it where it can
-                None if path_crosses(e, goal, estimates) => m.via = detour(e, goal, estimates, regions),
-                // a fine move overshoots away from the pillow's side instead of into a
-                // neighbour beyond the goal: back first, then up to the goal (seen on the
-                // twin: two pillows on adjacent goals pushed each other off, Move after Move)
-                Some(via) => {
-                    let back =
-                        BedPose::new(2.0 * goal.x_m - via.x_m, 2.0 * goal.y_m - via.y_m, via.theta_rad);
-                    let with = |v: BedPose| Action::PillowMove(PillowMove { via: Some(v), ..m });
-                    if placeable_within(regions, back.x_m, back.y_m, 0.02)
-                        && action_push_m(e, &with(back), estimates) < action_push_m(e, &with(via), estimates)
-                    {
-                        m.via = Some(back);
-                    }
-                }
-                None => {}
-            }
+        } else if policy.strategy == Strategy::Default && m.via.is_none() && path_crosses(e, goal, estimates)
+        {
+            // default: a slide that would push another pillow goes round it where it can
+            m.via = detour(e, goal, estimates, regions);
         }
         return Some(Action::PillowMove(m));
     }
@@ -1747,38 +1732,5 @@ mod tests {
             0.0,
             "the pull itself is clear"
         );
-    }
-
-    #[test]
-    fn a_fine_move_overshoots_away_from_a_neighbour_beyond_its_goal() {
-        // 1.5 cm short of a goal whose far side touches another pillow
-        let goal = BedPose::new(0.30, 0.0, 0.0);
-        let e = [est(0, 0.30, -0.015, 0.0), est(1, 0.30, 0.14, 0.0)];
-        let m = match action_for(
-            &e[0],
-            &goal,
-            &e,
-            &regions(),
-            &policy(Strategy::Default),
-            &Tried::default(),
-        ) {
-            Some(Action::PillowMove(m)) => m,
-            other => panic!("{other:?}"),
-        };
-        let via = m.via.expect("a fine move");
-        assert!(via.y_m < goal.y_m - 0.02, "backs off first: {via:?}");
-        // alone, it overshoots past the goal
-        let alone = match action_for(
-            &e[0],
-            &goal,
-            &e[..1],
-            &regions(),
-            &policy(Strategy::Default),
-            &Tried::default(),
-        ) {
-            Some(Action::PillowMove(m)) => m,
-            other => panic!("{other:?}"),
-        };
-        assert!(alone.via.expect("a fine move").y_m > goal.y_m + 0.02);
     }
 }
