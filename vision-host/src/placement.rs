@@ -1223,6 +1223,14 @@ mod tests {
         Policy::new(s, Tolerance::default())
     }
 
+    /// The pillow and goal of an `Act`.
+    fn acts_on(d: &Decision) -> Option<(u32, usize)> {
+        match d {
+            Decision::Act { pillow, goal, .. } => Some((*pillow, *goal)),
+            _ => None,
+        }
+    }
+
     /// [`decide`] in [`regions`] with nothing tried yet.
     fn decide_in_test_regions(
         e: &[Estimate],
@@ -1539,17 +1547,7 @@ mod tests {
         let e = [est(0, 0.20, -0.2, 0.0), est(1, 0.30, 0.02, 1.2)];
         let (d, goal_of) = decide_in_test_regions(&e, &goals, Strategy::Default);
         assert_eq!(goal_of, vec![Some(0), Some(1)]);
-        assert!(
-            matches!(
-                d,
-                Decision::Act {
-                    pillow: 1,
-                    goal: 1,
-                    ..
-                }
-            ),
-            "{d:?}"
-        );
+        assert_eq!(acts_on(&d), Some((1, 1)), "{d:?}");
         // given up pillows are skipped
         let (d, _) = decide(
             &e,
@@ -1669,17 +1667,7 @@ mod tests {
         let at_goal = [est(0, 0.30, 0.0, 0.0), e[1]];
         assert!(path_crosses(&at_goal[1], &goals[1], &at_goal));
         assert_eq!(detour(&at_goal[1], &goals[1], &at_goal, &r), None);
-        assert!(
-            matches!(
-                d,
-                Decision::Act {
-                    pillow: 1,
-                    goal: 1,
-                    ..
-                }
-            ),
-            "{d:?}"
-        );
+        assert_eq!(acts_on(&d), Some((1, 1)), "{d:?}");
         // the paper's process does not look ahead
         let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
