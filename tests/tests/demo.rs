@@ -268,7 +268,7 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
 
     // A second vision host for the same robot, under another host id, refuses to start: the
     // robot is owned (its own check of the edge's hello, before any claim).
-    let second = Command::new(bin("vision-host", "vision-host").unwrap())
+    let mut second = Command::new(bin("vision-host", "vision-host").unwrap())
         .args([
             "run",
             "--robot",
@@ -285,8 +285,19 @@ fn a_goal_outside_rp_is_rejected_with_the_reason() {
         .arg(&model)
         .current_dir(workspace_root())
         .stdin(Stdio::null())
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
+    // one that did start would serve forever: wait a bounded time, then fail
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while matches!(second.try_wait(), Ok(None)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    if matches!(second.try_wait(), Ok(None)) {
+        let _ = second.kill();
+    }
+    let second = second.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&second.stdout).to_string() + &String::from_utf8_lossy(&second.stderr);
     assert!(!second.status.success(), "a second host started:\n{text}");
     assert!(

@@ -261,51 +261,54 @@ pub fn free_drag_target(
         r -= 0.01;
     }
     // off the line: places in R_P within 20 cm of the first target, nearest first (the pull
-    // need not be radial; the edge checks every step of it)
-    // (`line_only`: after the edge refused one off the line, only along it)
-    let mut grid: Vec<(f64, BedPose)> = Vec::new();
-    for i in -10i32..=10 {
-        for j in -10i32..=10 {
-            if line_only {
-                break;
-            }
-            let p = BedPose::new(
-                first.x_m + 0.02 * i as f64,
-                first.y_m + 0.02 * j as f64,
-                first.theta_rad,
-            );
-            let d = p.distance_m(&first);
-            if d <= 0.20 + 1e-9 && inside(&p) {
-                grid.push((d, p));
+    // need not be radial; the edge checks every step of it); none when `line_only` (the edge
+    // refused one off the line)
+    if !line_only {
+        let mut grid: Vec<(f64, BedPose)> = Vec::new();
+        for i in -10i32..=10 {
+            for j in -10i32..=10 {
+                let p = BedPose::new(
+                    first.x_m + 0.02 * i as f64,
+                    first.y_m + 0.02 * j as f64,
+                    first.theta_rad,
+                );
+                let d = p.distance_m(&first);
+                if d <= 0.20 + 1e-9 && inside(&p) {
+                    grid.push((d, p));
+                }
             }
         }
+        grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+        candidates.extend(grid.into_iter().map(|(_, p)| p));
     }
-    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
-    candidates.extend(grid.into_iter().map(|(_, p)| p));
     // the first that ends clear and pushes nothing on the way, nor on the slide from there to
     // `then_to` (the pillow's goal); else the one ending clear that pushes least (a long pull
     // through a pillow just placed drove it off the bed; a drag to the near side of a placed
-    // pillow left a slide through it), the first of equals
+    // pillow left a slide through it); when none ends clear, the one that pushes least, ending
+    // on another pillow included (before: the radial target regardless; seen on the twin
+    // dropping a dragged pillow on one placed); the first of equals
     let push = |p: &BedPose| {
         let after = then_to.map_or(0.0, |goal| {
             sweep_overlap_m(&Estimate { pose: *p, ..*mover }, goal, estimates)
         });
         sweep_overlap_m(mover, p, estimates) + after
     };
-    // none ends clear: the one that pushes least, ending on another pillow included (before,
-    // the radial target regardless; seen on the twin dropping a dragged pillow on one placed)
-    let best = |clear: bool| {
-        candidates
-            .iter()
-            .filter(|p| !clear || ends_clear(p))
-            .map(|p| (push(p), *p))
-            .fold(None, |best: Option<(f64, BedPose)>, (o, p)| match best {
-                Some((b, _)) if b <= o + 1e-9 => best,
-                _ => Some((o, p)),
-            })
-            .map(|(_, p)| p)
-    };
-    best(true).or_else(|| best(false))
+    candidates
+        .iter()
+        .map(|p| (!ends_clear(p), push(p), *p))
+        .fold(
+            None,
+            |best: Option<(bool, f64, BedPose)>, (lands_on, o, p)| match best {
+                // a clear end beats any other; then less push; the earlier of equals
+                Some((b_lands_on, b, _))
+                    if (!b_lands_on && lands_on) || (b_lands_on == lands_on && b <= o + 1e-9) =>
+                {
+                    best
+                }
+                _ => Some((lands_on, o, p)),
+            },
+        )
+        .map(|(_, _, p)| p)
 }
 
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
