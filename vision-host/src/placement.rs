@@ -18,6 +18,7 @@ use pillow_protocol::host_to_edge::{Action, PillowDrag, PillowMove, PillowRef};
 use pillow_protocol::operator::{
     PillowOutcome, PillowProgress, Strategy, TaskProgress, TaskRequest, TaskState,
 };
+use pillow_protocol::site::Bed;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -124,6 +125,9 @@ pub struct Policy {
     /// The share of ε a pillow is first aimed at, on the estimates ([`is_placed`]): 0.85 for
     /// the default strategy, 1 (ε itself) for the paper's.
     pub aim: f64,
+    /// The bed (from the edge's hello): default strategy, a drag's target keeps the whole
+    /// pillow on it ([`free_drag_target`]). `None`: not checked.
+    pub bed: Option<Bed>,
 }
 
 impl Policy {
@@ -141,6 +145,7 @@ impl Policy {
                 Strategy::Paper => 1.0,
                 Strategy::Default => 0.85,
             },
+            bed: None,
         }
     }
 }
@@ -232,6 +237,7 @@ pub fn free_drag_target(
     estimates: &[Estimate],
     then_to: Option<&BedPose>,
     line_only: bool,
+    bed: Option<&Bed>,
 ) -> Option<BedPose> {
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
@@ -247,7 +253,12 @@ pub fn free_drag_target(
     };
     // the edge wants the target 2 cm inside R_P along each axis (its grid; the hello's
     // polygon is simplified to 1 cm): 3 cm here
-    let inside = |p: &BedPose| placeable_within(regions, p.x_m, p.y_m, 0.03);
+    // and the whole pillow 1 cm inside the bed (seen on the twin: targets 20 cm off the line,
+    // by the near edge, left a third of the pillow over it, out of view, or pushed others off)
+    let inside = |p: &BedPose| {
+        placeable_within(regions, p.x_m, p.y_m, 0.03)
+            && bed.is_none_or(|b| footprint_on_bed(b, p, &mover.size, 0.01))
+    };
     let mut candidates: Vec<BedPose> = Vec::new();
     let mut r = r0;
     while r > (r0 - 0.10).max(0.05) {
@@ -311,6 +322,15 @@ pub fn free_drag_target(
         .map(|(_, _, p)| p)
 }
 
+/// Whether a pillow of `size` at `pose` lies wholly on the bed, `margin_m` inside its edges.
+fn footprint_on_bed(bed: &Bed, pose: &BedPose, size: &PillowSize, margin_m: f64) -> bool {
+    let (s, c) = pose.theta_rad.sin_cos();
+    let (hl, hw) = (size.length_m / 2.0, size.width_m / 2.0);
+    [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+        .iter()
+        .all(|(a, b)| bed.contains(pose.x_m + c * a - s * b, pose.y_m + s * a + c * b, margin_m))
+}
+
 /// Default strategy, for a pillow in R_A beyond R_P: a top-down grasp of its near part instead
 /// of a drag, when that point is in R_P (1 cm inside) at the start and at the goal. Offsets
 /// along the long axis up to 6 cm and the short axis up to 4 cm (the twin's off-centre grasps
@@ -369,35 +389,79 @@ fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> boo
     sweep_overlap_m(mover, goal, estimates) > 0.0
 }
 
-/// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
-/// while sliding straight to `goal`: about how far that pillow would be pushed.
-fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> f64 {
+/// The poses of `mover` sliding straight to `goal` (turning on the way), in steps of at most
+/// 2 cm and 10° (the start left out), and the step's length.
+fn sweep_poses(mover: &Estimate, goal: &BedPose) -> (Vec<BedPose>, f64) {
     let turn = pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad);
-    let steps = (mover.pose.distance_m(goal) / 0.02).ceil().max(1.0) as usize;
+    let steps = (mover.pose.distance_m(goal) / 0.02)
+        .ceil()
+        .max((turn.abs() / 10f64.to_radians()).ceil())
+        .max(1.0) as usize;
     let step_m = mover.pose.distance_m(goal) / steps as f64;
-    let overlapping = (1..=steps)
-        .filter(|&k| {
+    let poses = (1..=steps)
+        .map(|k| {
             let t = k as f64 / steps as f64;
-            let at = BedPose::new(
+            BedPose::new(
                 mover.pose.x_m + t * (goal.x_m - mover.pose.x_m),
                 mover.pose.y_m + t * (goal.y_m - mover.pose.y_m),
                 mover.pose.theta_rad + t * turn,
-            );
+            )
+        })
+        .collect();
+    (poses, step_m.max(1e-3))
+}
+
+/// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
+/// while sliding straight to `goal`: about how far that pillow would be pushed.
+fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> f64 {
+    let (poses, step_m) = sweep_poses(mover, goal);
+    let overlapping = poses
+        .iter()
+        .filter(|at| {
             estimates.iter().filter(|e| e.id != mover.id).any(|other| {
                 // a little smaller than the pillows: touching is not crossing
                 let size = (
                     0.9 * mover.size.length_m.max(other.size.length_m),
                     0.9 * mover.size.width_m.max(other.size.width_m),
                 );
-                crate::serve::footprints_overlap(&at, &other.pose, size)
+                crate::serve::footprints_overlap(at, &other.pose, size)
             })
         })
         .count();
-    overlapping as f64 * step_m.max(1e-3)
+    overlapping as f64 * step_m
+}
+
+/// How far `mover`'s footprint (grown by 1 cm) touches other pillows while sliding straight
+/// to `goal`, summed over the pillows it touches, each weighted by how much a nudge costs it:
+/// 3 for one outside R_P (a nudge can take it out of R_A, or off the bed), 1 otherwise. Seen
+/// on the twin: pillows placed beside one waiting in R_A's outer band pushed it 3 cm out of
+/// R_A (unreachable), or over the bed's side, although no footprint crossed another's.
+fn sweep_contact_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], regions: &Regions) -> f64 {
+    let (poses, step_m) = sweep_poses(mover, goal);
+    estimates
+        .iter()
+        .filter(|e| e.id != mover.id)
+        .map(|other| {
+            let size = (
+                mover.size.length_m.max(other.size.length_m) + 0.01,
+                mover.size.width_m.max(other.size.width_m) + 0.01,
+            );
+            let touching = poses
+                .iter()
+                .filter(|at| crate::serve::footprints_overlap(at, &other.pose, size))
+                .count();
+            let weight = if regions.in_placeable(other.pose.x_m, other.pose.y_m) {
+                1.0
+            } else {
+                3.0
+            };
+            weight * touching as f64 * step_m
+        })
+        .sum()
 }
 
 /// A via point for sliding `mover` to `goal` round the other pillows: both legs (the first
-/// turning it halfway) sweep through none, the via 2 cm inside R_P; the shortest such detour
+/// turning it halfway) sweep through none, the via 3 cm inside R_P (the edge's grid wants 2); the shortest such detour
 /// within 16 cm of the straight path's middle, or `None`.
 pub fn detour(
     mover: &Estimate,
@@ -425,7 +489,7 @@ pub fn detour(
         for j in -8i32..=8 {
             let (x, y) = (mx + 0.02 * i as f64, my + 0.02 * j as f64);
             let length = (x - mover.pose.x_m).hypot(y - mover.pose.y_m) + (x - goal.x_m).hypot(y - goal.y_m);
-            if best.as_ref().is_some_and(|(b, _)| length >= *b) || !placeable_within(regions, x, y, 0.02) {
+            if best.as_ref().is_some_and(|(b, _)| length >= *b) || !placeable_within(regions, x, y, 0.03) {
                 continue;
             }
             let clear = angles.iter().map(|a| BedPose::new(x, y, *a)).find(|via| {
@@ -438,6 +502,68 @@ pub fn detour(
         }
     }
     best.map(|(_, v)| v)
+}
+
+/// Whether `mover`'s footprint (its own size, grown by 5 mm) meets another pillow's anywhere
+/// on the straight slide, turning on the way, to `to`.
+fn sweep_touches(mover: &Estimate, to: &BedPose, estimates: &[Estimate]) -> bool {
+    let (poses, _) = sweep_poses(mover, to);
+    poses.iter().any(|at| {
+        estimates.iter().filter(|e| e.id != mover.id).any(|other| {
+            let size = (
+                mover.size.length_m.max(other.size.length_m) + 0.005,
+                mover.size.width_m.max(other.size.width_m) + 0.005,
+            );
+            crate::serve::footprints_overlap(at, &other.pose, size)
+        })
+    })
+}
+
+/// A via where `mover` turns to the goal's angle clear of every other pillow: the slide
+/// there, turning on the way, touches none ([`sweep_touches`]), and the slide on to `goal`
+/// at that angle pushes none ([`path_crosses`]); the via 3 cm inside R_P, within 16 cm of the
+/// pillow; the shortest such way. For a pillow whose Move left it where it was
+/// ([`Tried::no_progress`]).
+pub fn turn_room_via(
+    mover: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    regions: &Regions,
+) -> Option<BedPose> {
+    let mut best: Option<(f64, BedPose)> = None;
+    for i in -8i32..=8 {
+        for j in -8i32..=8 {
+            let via = BedPose::new(
+                mover.pose.x_m + 0.02 * i as f64,
+                mover.pose.y_m + 0.02 * j as f64,
+                goal.theta_rad,
+            );
+            let length = mover.pose.distance_m(&via) + via.distance_m(goal);
+            if best.as_ref().is_some_and(|(b, _)| length >= *b)
+                || via.distance_m(&mover.pose) < 0.02
+                || !placeable_within(regions, via.x_m, via.y_m, 0.03)
+            {
+                continue;
+            }
+            let at_via = Estimate { pose: via, ..*mover };
+            if !sweep_touches(mover, &via, estimates) && !path_crosses(&at_via, goal, estimates) {
+                best = Some((length, via));
+            }
+        }
+    }
+    best.map(|(_, v)| v)
+}
+
+/// Whether a Move of a pillow from `before` left it at `after` no nearer its goal where it
+/// had to be: the angle (outside ε) reduced by less than a quarter and 5°, or the distance
+/// (outside ε) by less than a quarter and 1 cm.
+fn no_progress(before: &BedPose, after: &BedPose, goal: &BedPose, tolerance: &Tolerance) -> bool {
+    let angle =
+        |p: &BedPose| pillow_protocol::geometry::half_turn_difference_rad(p.theta_rad, goal.theta_rad).abs();
+    let (a0, a1) = (angle(before), angle(after));
+    let (d0, d1) = (before.distance_m(goal), after.distance_m(goal));
+    (a0 > tolerance.angle_rad && a0 - a1 < (a0 / 4.0).max(5f64.to_radians()))
+        || (d0 > tolerance.position_m && d0 - d1 < (d0 / 4.0).max(0.01))
 }
 
 /// What the task has learnt about particular pillows (by id) from the edge's answers.
@@ -456,6 +582,10 @@ pub struct Tried {
     /// Acted on while already within ε of its goal (to get within [`Policy::aim`] of it):
     /// within ε is enough from now on.
     pub refined: Vec<u32>,
+    /// Its last Move left it no nearer its goal (a turn whose corners meet a neighbour: seen
+    /// on the twin, the same Move seven times, 2° a time): the next one turns it where there
+    /// is room ([`turn_room_via`]).
+    pub no_progress: Vec<u32>,
 }
 
 /// Decides the next action. `tried.given_up` pillows are not acted on again.
@@ -533,7 +663,8 @@ fn is_placed(e: &Estimate, goal: &BedPose, policy: &Policy, tried: &Tried) -> bo
 }
 
 /// The candidates in the greedy order: unblocked goals first, then (default strategy) those
-/// whose action slides the pillow through no other, then by id.
+/// whose action slides the pillow through no other, then (default) those outside R_P, then by
+/// id.
 fn candidates(
     estimates: &[Estimate],
     goals: &[BedPose],
@@ -570,12 +701,25 @@ fn candidates(
             ))
         })
         .collect();
-    c.sort_by_key(|(c, crosses)| (c.blocked, *crosses, estimates[c.index].id));
+    // default: among those, the pillows outside R_P first (seen on the twin: pillows placed
+    // first beside one left in R_A's outer band nudged it out of R_A, or it was later dragged
+    // in through them)
+    let inside_rp = |c: &Candidate| {
+        policy.strategy == Strategy::Default && {
+            let p = &estimates[c.index].pose;
+            regions.in_placeable(p.x_m, p.y_m)
+        }
+    };
+    c.sort_by_key(|(c, crosses)| (c.blocked, *crosses, inside_rp(c), estimates[c.index].id));
     Candidates::Ordered(c.into_iter().map(|(c, _)| c).collect(), goal_of)
 }
 
+/// What a metre of touching ([`sweep_contact_m`]) costs in a plan, against a metre of pushing
+/// through ([`sweep_overlap_m`]): it only parts plans that push through equally.
+const CONTACT_WEIGHT: f64 = 0.2;
+
 /// How far a plan starting with `first` slides pillows through others, summed over its steps
-/// ([`sweep_overlap_m`]): `first`, then each later step the greedy first candidate on the
+/// ([`sweep_overlap_m`], plus [`CONTACT_WEIGHT`] of [`sweep_contact_m`]): `first`, then each later step the greedy first candidate on the
 /// estimates with every action ending where it aims, until the task would finish (at most two
 /// steps per pillow).
 fn plan_push_m(
@@ -591,7 +735,8 @@ fn plan_push_m(
     let mut step = Some((first.index, first.action.clone()));
     for _ in 0..2 * estimates.len() + 1 {
         let Some((i, action)) = step.take() else { break };
-        push += action_push_m(&sim[i], &action, &sim);
+        push += action_push_m(&sim[i], &action, &sim)
+            + CONTACT_WEIGHT * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         sim[i].pose = target_of(&action);
         step = match candidates(&sim, goals, regions, policy, tried) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
@@ -604,6 +749,12 @@ fn plan_push_m(
 /// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
 /// Move's via if it has one.
 fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate]) -> f64 {
+    action_sweep(mover, action, |m, to| sweep_overlap_m(m, to, estimates))
+}
+
+/// `sweep` (of a pillow sliding straight to a pose) over the legs of `action`: a Move's via
+/// and target, or a Drag's target.
+fn action_sweep(mover: &Estimate, action: &Action, sweep: impl Fn(&Estimate, &BedPose) -> f64) -> f64 {
     match action {
         Action::PillowMove(PillowMove {
             via: Some(via),
@@ -611,10 +762,10 @@ fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate]) -> f
             ..
         }) => {
             let at_via = Estimate { pose: *via, ..*mover };
-            sweep_overlap_m(mover, via, estimates) + sweep_overlap_m(&at_via, target, estimates)
+            sweep(mover, via) + sweep(&at_via, target)
         }
-        Action::PillowMove(m) => sweep_overlap_m(mover, &m.target, estimates),
-        Action::PillowDrag(d) => sweep_overlap_m(mover, &d.target, estimates),
+        Action::PillowMove(m) => sweep(mover, &m.target),
+        Action::PillowDrag(d) => sweep(mover, &d.target),
         _ => 0.0,
     }
 }
@@ -638,8 +789,15 @@ fn action_for(
     let drag_first = tried.drag_first.contains(&e.id);
     if regions.in_placeable(e.pose.x_m, e.pose.y_m) && !drag_first {
         let mut m = pillow_move(pillow, *goal, policy);
+        let room = (policy.strategy == Strategy::Default
+            && tried.no_progress.contains(&e.id)
+            && !tried.straight.contains(&e.id))
+        .then(|| turn_room_via(e, goal, estimates, regions))
+        .flatten();
         if tried.straight.contains(&e.id) {
             m.via = None;
+        } else if room.is_some() {
+            m.via = room;
         } else if policy.strategy == Strategy::Default && m.via.is_none() && path_crosses(e, goal, estimates)
         {
             // default: a slide that would push another pillow goes round it where it can
@@ -669,7 +827,15 @@ fn action_for(
     let target = (policy.strategy == Strategy::Default)
         .then(|| {
             let line_only = tried.no_offset.contains(&e.id);
-            free_drag_target(e, regions, policy.drag_margin_m, estimates, Some(goal), line_only)
+            free_drag_target(
+                e,
+                regions,
+                policy.drag_margin_m,
+                estimates,
+                Some(goal),
+                line_only,
+                policy.bed.as_ref(),
+            )
         })
         .flatten()
         .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m))?;
@@ -771,19 +937,44 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
     distinct(fits)
 }
 
-/// Two detections whose fits land on the same pillow (centres closer than a third of the
-/// narrower pillow's width: two pillows cannot be) are one pillow, kept once, the more
-/// confident. Seen on the twin: one pillow boxed as both classes (NMS is per class) gave two
-/// estimates of it, the host moved it, and counted the other as lost.
+/// The largest fit (length × width) of something that is not a pillow: the twin's toys are at
+/// most 6 × 4 cm (a pillow is 20 × 13 cm; one mostly hidden under a fold still shows more).
+/// Seen on the twin: a toy in the pillows' colour beyond R_A, estimated as a pillow and given
+/// the nominal size, was reported unreachable and failed the task.
+pub const MAX_TOY_M: (f64, f64) = (0.09, 0.07);
+
+/// Whether `q`'s centre lies inside `p`'s footprint.
+fn centre_inside(p: &(BedPose, PillowSize, f32), q: &(BedPose, PillowSize, f32)) -> bool {
+    let (dx, dy) = (q.0.x_m - p.0.x_m, q.0.y_m - p.0.y_m);
+    let (s, c) = p.0.theta_rad.sin_cos();
+    let (along, across) = (c * dx + s * dy, -s * dx + c * dy);
+    along.abs() < 0.5 * p.1.length_m && across.abs() < 0.5 * p.1.width_m
+}
+
+/// Fits of one pillow are one estimate; fits too small to be a pillow ([`MAX_TOY_M`]) are
+/// none. Two fits are one pillow when their centres are closer than a third of the narrower
+/// width, or when one's centre lies inside the other's footprint (two pillows side by side
+/// cannot; one lying on another is not told apart). The larger of the two is kept unless it
+/// is much less confident (0.05), else the more confident. Seen on the twin: one pillow boxed
+/// as both classes (NMS is per class) gave two estimates of it; a second box on a corner of a
+/// pillow, fitted small and 6-7 cm from its centre, gave a phantom pillow that the host then
+/// dragged, pushing real pillows off the bed.
 fn distinct(mut fits: Vec<(BedPose, PillowSize, f32)>) -> Vec<(BedPose, PillowSize, f32)> {
+    fits.retain(|f| !(f.1.length_m < MAX_TOY_M.0 && f.1.width_m < MAX_TOY_M.1));
     let mut keep: Vec<(BedPose, PillowSize, f32)> = Vec::with_capacity(fits.len());
     fits.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let area = |f: &(BedPose, PillowSize, f32)| f.1.length_m * f.1.width_m;
     for f in fits {
-        let same = keep
-            .iter()
-            .any(|k| k.0.distance_m(&f.0) < k.1.width_m.min(f.1.width_m) / 3.0);
-        if !same {
-            keep.push(f);
+        let same = keep.iter().position(|k| {
+            k.0.distance_m(&f.0) < k.1.width_m.min(f.1.width_m) / 3.0
+                || centre_inside(k, &f)
+                || centre_inside(&f, k)
+        });
+        match same {
+            // kept in the more confident one's place, so the order stays by confidence
+            Some(i) if area(&f) > area(&keep[i]) && f.2 >= keep[i].2 - 0.05 => keep[i] = f,
+            Some(_) => {}
+            None => keep.push(f),
         }
     }
     keep
@@ -834,7 +1025,10 @@ pub async fn run_task(
 ) -> Result<TaskProgress, TaskError> {
     let regions = link.hello.regions.clone();
     let default_height = regions.pillow_height_m;
-    let policy = Policy::new(task.strategy, task.tolerance);
+    let policy = Policy {
+        bed: Some(link.hello.site.bed),
+        ..Policy::new(task.strategy, task.tolerance)
+    };
     let mut tracker = Tracker::new(0.10);
     let mut per: BTreeMap<u32, PillowProgress> = BTreeMap::new();
     let mut tried = Tried::default();
@@ -844,6 +1038,8 @@ pub async fn run_task(
     let mut seen_ids: Vec<u32> = Vec::new();
     // the last command the edge rejected or failed, for the task's end message
     let mut last_problem: Option<String> = None;
+    // the last Move done: its pillow, goal and pose before it (default: was it any nearer?)
+    let mut last_move: Option<(u32, usize, BedPose)> = None;
     let robot = link.robot.clone();
     let make =
         |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
@@ -959,6 +1155,16 @@ pub async fn run_task(
             if p.actions >= task.max_actions_per_pillow && !tried.given_up.contains(id) {
                 tried.given_up.push(*id);
                 p.outcome = PillowOutcome::GaveUp;
+            }
+        }
+        if let Some((id, g, before)) = last_move.take()
+            && task.strategy == Strategy::Default
+            && let Some(e) = estimates.iter().find(|e| e.id == id)
+        {
+            tried.no_progress.retain(|x| *x != id);
+            if no_progress(&before, &e.pose, &task.goals[g], &policy.tolerance) {
+                tracing::debug!(iteration, pillow = id, "no nearer its goal after its Move");
+                tried.no_progress.push(id);
             }
         }
         let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried);
@@ -1088,6 +1294,9 @@ pub async fn run_task(
             })
             .await?;
         if state == CommandState::Done {
+            if let (Action::PillowMove(_), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow)) {
+                last_move = Some((pillow, goal, e.pose));
+            }
             tracker.moved(pillow, target_of(&shown));
             if matches!(&shown, Action::PillowDrag(_)) {
                 // dragged in: a Move may reach it now
@@ -1124,8 +1333,14 @@ pub async fn run_task(
                 let first_drag = task.strategy == Strategy::Default
                     && matches!(&shown, Action::PillowDrag(_))
                     && !tried.no_offset.contains(&pillow);
-                let kinematics = matches!(reason, R::Kinematics(_) | R::BedClearance { .. });
-                // a centre Move the arm cannot do: straight if it went through a via, else
+                // the arm cannot do it, or a point of it is outside the edge's R_P (its grid
+                // and the hello's simplified polygon differ at the border: seen on the twin, a
+                // via and a centre just inside the polygon were refused)
+                let kinematics = matches!(
+                    reason,
+                    R::Kinematics(_) | R::BedClearance { .. } | R::OutsideRegion { .. }
+                );
+                // a centre Move the edge refused: straight if it went through a via, else
                 // (default) dragged in first when it is in R_A; each once
                 let via_move = kinematics
                     && matches!(&shown, Action::PillowMove(m) if m.via.is_some())
@@ -1277,12 +1492,13 @@ mod tests {
     fn a_drag_stops_short_of_another_pillow() {
         let r = regions();
         let mover = est(0, 0.50, 0.0, 0.0);
-        let alone = free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None, false).unwrap();
+        let alone =
+            free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None, false, None).unwrap();
         assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
         // a pillow lying where the drag would end: the target moves clear of it, still in R_P
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
-        let t = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
         assert!(
             t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m),
             "{t:?}"
@@ -1293,7 +1509,7 @@ mod tests {
             .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
             .chain([mover])
             .collect();
-        let beside = free_drag_target(&mover, &r, 0.04, &wall, None, false).unwrap();
+        let beside = free_drag_target(&mover, &r, 0.04, &wall, None, false, None).unwrap();
         assert!(
             beside.y_m.abs() >= 0.15 && beside.distance_m(&alone) <= 0.20 + 1e-9,
             "{beside:?}"
@@ -1310,7 +1526,7 @@ mod tests {
             .map(|(n, (k, y))| est(10 + n as u32, 0.16 + 0.05 * k as f64, y, 0.0))
             .chain([mover])
             .collect();
-        let least = free_drag_target(&mover, &r, 0.04, &boxed, None, false).unwrap();
+        let least = free_drag_target(&mover, &r, 0.04, &boxed, None, false, None).unwrap();
         let radial = drag_target(&mover.pose, &r, 0.04).unwrap();
         let push = |t: &BedPose| sweep_overlap_m(&mover, t, &boxed);
         assert!(push(&least) <= push(&radial), "{least:?} {radial:?}");
@@ -1406,7 +1622,7 @@ mod tests {
             path_crosses(&mover, &straight, &both),
             "the paper's pull pushes it along"
         );
-        let t = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
         assert!(!path_crosses(&mover, &t, &both), "{t:?}");
         assert!(r.in_placeable(t.x_m, t.y_m), "{t:?}");
         assert!(
@@ -1417,7 +1633,7 @@ mod tests {
         // far less than the long pulls that also end clear
         let close = est(1, 0.30, 0.0, 0.0);
         let crowded = [mover, close];
-        let least = free_drag_target(&mover, &r, 0.04, &crowded, None, false).unwrap();
+        let least = free_drag_target(&mover, &r, 0.04, &crowded, None, false, None).unwrap();
         let pushed = sweep_overlap_m(&mover, &least, &crowded);
         assert!(pushed > 0.0 && pushed <= 0.06, "{least:?} pushes {pushed} m");
         let long = BedPose::new(0.22, 0.17, 0.0);
@@ -1452,6 +1668,127 @@ mod tests {
         let kept = distinct(fits);
         assert_eq!(kept.len(), 3, "{kept:?}");
         assert_eq!(kept[0].2, 0.9, "the more confident is kept");
+    }
+
+    #[test]
+    fn a_small_fit_on_a_pillow_or_the_size_of_a_toy_is_no_pillow() {
+        let size = PillowSize {
+            length_m: 0.20,
+            width_m: 0.13,
+            height_m: 0.065,
+        };
+        let small = |l: f64, w: f64| PillowSize {
+            length_m: l,
+            width_m: w,
+            height_m: 0.065,
+        };
+        // seen on the twin (seed 14 of the four-pillow bench): a second box on a pillow's
+        // corner, fitted 11 × 5 cm, 6 cm from the pillow's centre and as confident
+        let fits = vec![
+            (BedPose::new(0.299, -0.139, 0.0), small(0.114, 0.048), 0.9995),
+            (BedPose::new(0.319, -0.199, 22f64.to_radians()), size, 1.0),
+            // a toy in the pillows' colour, far from any pillow
+            (BedPose::new(0.552, 0.177, 0.3), small(0.052, 0.034), 0.92),
+            // a pillow partly under a fold: narrow but long, and clear of the others
+            (BedPose::new(0.30, 0.20, 0.0), small(0.20, 0.06), 0.9),
+        ];
+        let kept = distinct(fits);
+        assert_eq!(kept.len(), 2, "{kept:?}");
+        assert_eq!(kept[0].1, size, "the whole pillow, not its corner");
+        assert_eq!(kept[1].0, BedPose::new(0.30, 0.20, 0.0));
+        // the fragment first and more confident: the whole pillow still replaces it
+        let kept = distinct(vec![
+            (BedPose::new(0.299, -0.139, 0.0), small(0.114, 0.048), 1.0),
+            (BedPose::new(0.319, -0.199, 22f64.to_radians()), size, 0.99),
+        ]);
+        assert_eq!(kept.len(), 1);
+        assert_eq!(kept[0].1, size);
+    }
+
+    #[test]
+    fn a_pillow_that_did_not_turn_turns_next_where_there_is_room() {
+        let r = regions();
+        // seen on the twin (seed 26 of the four-pillow bench): a turn in place whose corners
+        // meet the neighbour: seven Moves, 2° each
+        let mover = est(0, 0.30, 0.0, 0.0);
+        let neighbour = est(1, 0.30, 0.165, 0.0);
+        let both = [mover, neighbour];
+        let goal = BedPose::new(0.30, 0.0, 80f64.to_radians());
+        assert!(sweep_touches(&mover, &goal, &both), "turning in place meets it");
+        let tol = Tolerance {
+            position_m: 0.037,
+            angle_rad: 15f64.to_radians(),
+        };
+        let after = BedPose::new(0.301, 0.0, 2f64.to_radians());
+        assert!(no_progress(&mover.pose, &after, &goal, &tol));
+        assert!(!no_progress(
+            &mover.pose,
+            &BedPose::new(0.30, 0.0, 50f64.to_radians()),
+            &goal,
+            &tol
+        ));
+        assert!(!no_progress(&mover.pose, &goal, &goal, &tol));
+        let via = turn_room_via(&mover, &goal, &both, &r).expect("room below it");
+        assert!(via.y_m < -0.02, "away from the neighbour: {via:?}");
+        assert!(!sweep_touches(&mover, &via, &both), "{via:?}");
+        assert_eq!(via.theta_rad, goal.theta_rad);
+        // and the decision takes that way once the pillow is marked
+        let goals = [goal, neighbour.pose];
+        let p = policy(Strategy::Default);
+        let mut tried = Tried::default();
+        let plain = decide(&both, &goals, &r, &p, &tried).0;
+        tried.no_progress.push(0);
+        match decide(&both, &goals, &r, &p, &tried).0 {
+            Decision::Act {
+                pillow: 0,
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.via, Some(via), "was {plain:?}"),
+            other => panic!("{other:?}"),
+        }
+        // the paper's strategy does not
+        let paper = policy(Strategy::Paper);
+        match decide(&both, &goals, &r, &paper, &tried).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.via, None),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_drag_target_keeps_the_whole_pillow_on_the_bed() {
+        let r = regions();
+        let bed = pillow_protocol::site::Site::paper_default().bed;
+        // a pillow beyond R_P, another on its line in: the least-pushing target is off the
+        // line, towards the bed's side, where a third of the dragged pillow would hang over
+        let mover = est(0, 0.50, -0.20, 70f64.to_radians());
+        let all = [
+            mover,
+            est(1, 0.31, 0.0, 90f64.to_radians()),
+            est(2, 0.29, 0.0, 90f64.to_radians()),
+        ];
+        let free = free_drag_target(&mover, &r, 0.04, &all, None, false, None).unwrap();
+        assert!(!footprint_on_bed(&bed, &free, &mover.size, 0.01), "{free:?}");
+        let kept = free_drag_target(&mover, &r, 0.04, &all, None, false, Some(&bed)).unwrap();
+        assert!(footprint_on_bed(&bed, &kept, &mover.size, 0.01), "{kept:?}");
+        assert!(r.in_placeable(kept.x_m, kept.y_m));
+        // and the decision passes the bed on
+        let goals = [
+            BedPose::new(0.30, -0.20, 0.0),
+            BedPose::new(0.30, 0.10, 0.0),
+            BedPose::new(0.25, 0.25, 0.0),
+        ];
+        let p = Policy {
+            bed: Some(bed),
+            ..policy(Strategy::Default)
+        };
+        for goal in &goals {
+            if let Some(Action::PillowDrag(d)) = action_for(&mover, goal, &all, &r, &p, &Tried::default()) {
+                assert!(footprint_on_bed(&bed, &d.target, &mover.size, 0.01), "{d:?}");
+            }
+        }
     }
 
     #[test]
@@ -1714,8 +2051,8 @@ mod tests {
         let both = [mover, placed];
         let goal = BedPose::new(0.20, -0.22, half_turn);
         let after = |t: BedPose| sweep_overlap_m(&Estimate { pose: t, ..mover }, &goal, &both);
-        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false).unwrap();
-        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal), false).unwrap();
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
+        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal), false, None).unwrap();
         assert!(after(plain) > 0.0, "the case: {plain:?}");
         assert_eq!(after(chosen), 0.0, "{chosen:?}");
         assert_eq!(
