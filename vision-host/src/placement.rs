@@ -1442,6 +1442,17 @@ mod tests {
     }
 
     /// The pillow and goal of an `Act`.
+    /// The via of the Pillow Move decided (the test fails on any other decision).
+    fn via_of(d: &Decision) -> Option<BedPose> {
+        match d {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => m.via,
+            other => panic!("{other:?}"),
+        }
+    }
+
     fn acts_on(d: &Decision) -> Option<(u32, usize)> {
         match d {
             Decision::Act { pillow, goal, .. } => Some((*pillow, *goal)),
@@ -1559,13 +1570,8 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // the paper's Move goes straight
-        match decide(&both, &goals, &r, &policy(Strategy::Paper), &Tried::default()).0 {
-            Decision::Act {
-                action: Action::PillowMove(m),
-                ..
-            } => assert_eq!(m.via, None),
-            other => panic!("{other:?}"),
-        }
+        let paper = decide(&both, &goals, &r, &policy(Strategy::Paper), &Tried::default()).0;
+        assert_eq!(via_of(&paper), None);
     }
 
     #[test]
@@ -1747,14 +1753,10 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // the paper's strategy does not
-        let paper = policy(Strategy::Paper);
-        match decide(&both, &goals, &r, &paper, &tried).0 {
-            Decision::Act {
-                action: Action::PillowMove(m),
-                ..
-            } => assert_eq!(m.via, None),
-            other => panic!("{other:?}"),
-        }
+        assert_eq!(
+            via_of(&decide(&both, &goals, &r, &policy(Strategy::Paper), &tried).0),
+            None
+        );
     }
 
     #[test]
