@@ -243,13 +243,10 @@ pub fn free_drag_target(
     let r0 = first.x_m.hypot(first.y_m);
     let (ux, uy) = (first.x_m / r0, first.y_m / r0);
     let ends_clear = |p: &BedPose| {
-        estimates.iter().filter(|e| e.id != mover.id).all(|other| {
-            let size = (
-                mover.size.length_m.max(other.size.length_m) + 0.02,
-                mover.size.width_m.max(other.size.width_m) + 0.02,
-            );
-            !crate::serve::footprints_overlap(p, &other.pose, size)
-        })
+        estimates
+            .iter()
+            .filter(|e| e.id != mover.id)
+            .all(|other| !meets(p, mover, other, 1.0, 0.02))
     };
     // the edge wants the target 2 cm inside R_P along each axis (its grid; the hello's
     // polygon is simplified to 1 cm): 3 cm here
@@ -372,14 +369,19 @@ pub fn off_centre_grasp(
 fn blocked(goal: &BedPose, mover: &Estimate, estimates: &[Estimate], strategy: Strategy) -> bool {
     estimates.iter().filter(|e| e.id != mover.id).any(|e| {
         e.pose.distance_m(goal) < 0.5 * e.size.width_m.max(0.08) + 0.05
-            || (strategy == Strategy::Default && {
-                let size = (
-                    0.9 * mover.size.length_m.max(e.size.length_m),
-                    0.9 * mover.size.width_m.max(e.size.width_m),
-                );
-                crate::serve::footprints_overlap(goal, &e.pose, size)
-            })
+            || (strategy == Strategy::Default && meets(goal, mover, e, 0.9, 0.0))
     })
+}
+
+/// Whether `mover`, at `at`, meets `other`: both footprints taken as the larger of the two
+/// pillows' sizes, scaled by `scale` and grown by `grow_m` (below 1 and 0: overlapping well
+/// past touching; above: coming within that distance).
+fn meets(at: &BedPose, mover: &Estimate, other: &Estimate, scale: f64, grow_m: f64) -> bool {
+    let size = (
+        scale * mover.size.length_m.max(other.size.length_m) + grow_m,
+        scale * mover.size.width_m.max(other.size.width_m) + grow_m,
+    );
+    crate::serve::footprints_overlap(at, &other.pose, size)
 }
 
 /// Whether sliding `mover` straight to `goal` (turning on the way) sweeps its footprint
@@ -418,14 +420,11 @@ fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> 
     let overlapping = poses
         .iter()
         .filter(|at| {
-            estimates.iter().filter(|e| e.id != mover.id).any(|other| {
-                // a little smaller than the pillows: touching is not crossing
-                let size = (
-                    0.9 * mover.size.length_m.max(other.size.length_m),
-                    0.9 * mover.size.width_m.max(other.size.width_m),
-                );
-                crate::serve::footprints_overlap(at, &other.pose, size)
-            })
+            // a little smaller than the pillows: touching is not crossing
+            estimates
+                .iter()
+                .filter(|e| e.id != mover.id)
+                .any(|other| meets(at, mover, other, 0.9, 0.0))
         })
         .count();
     overlapping as f64 * step_m
@@ -442,13 +441,9 @@ fn sweep_contact_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], reg
         .iter()
         .filter(|e| e.id != mover.id)
         .map(|other| {
-            let size = (
-                mover.size.length_m.max(other.size.length_m) + 0.01,
-                mover.size.width_m.max(other.size.width_m) + 0.01,
-            );
             let touching = poses
                 .iter()
-                .filter(|at| crate::serve::footprints_overlap(at, &other.pose, size))
+                .filter(|at| meets(at, mover, other, 1.0, 0.01))
                 .count();
             let weight = if regions.in_placeable(other.pose.x_m, other.pose.y_m) {
                 1.0
@@ -509,13 +504,10 @@ pub fn detour(
 fn sweep_touches(mover: &Estimate, to: &BedPose, estimates: &[Estimate]) -> bool {
     let (poses, _) = sweep_poses(mover, to);
     poses.iter().any(|at| {
-        estimates.iter().filter(|e| e.id != mover.id).any(|other| {
-            let size = (
-                mover.size.length_m.max(other.size.length_m) + 0.005,
-                mover.size.width_m.max(other.size.width_m) + 0.005,
-            );
-            crate::serve::footprints_overlap(at, &other.pose, size)
-        })
+        estimates
+            .iter()
+            .filter(|e| e.id != mover.id)
+            .any(|other| meets(at, mover, other, 1.0, 0.005))
     })
 }
 
