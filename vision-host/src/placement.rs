@@ -1779,8 +1779,11 @@ mod tests {
             ..policy(Strategy::Default)
         };
         for goal in &goals {
-            if let Some(Action::PillowDrag(d)) = action_for(&mover, goal, &all, &r, &p, &Tried::default()) {
-                assert!(footprint_on_bed(&bed, &d.target, &mover.size, 0.01), "{d:?}");
+            match action_for(&mover, goal, &all, &r, &p, &Tried::default()) {
+                Some(Action::PillowDrag(d)) => {
+                    assert!(footprint_on_bed(&bed, &d.target, &mover.size, 0.01), "{d:?}")
+                }
+                other => panic!("beyond R_P and no off-centre grasp fits: a drag, not {other:?}"),
             }
         }
     }
