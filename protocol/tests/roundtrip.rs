@@ -16,7 +16,11 @@ fn rt<M: Message + DeserializeOwned + PartialEq + Debug>(m: M) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig {
+        cases: 200,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x0c0de_c5eed),
+        ..ProptestConfig::default()
+    })]
     #[test]
     fn every_message_round_trips(seed in any::<u64>()) {
         let mut g = G::new(seed);

@@ -495,7 +495,11 @@ fn commands_outside_regions_or_nonsense_are_rejected_by_name() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x3ac_c5eed),
+        ..ProptestConfig::default()
+    })]
 
     /// Any Pillow Move between two poses in R_P is either planned (and then passes every check,
     /// slides at one height and ends parked) or refused with a kinematic reason, never a panic.
