@@ -674,12 +674,13 @@ fn candidates(
     if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
         return Candidates::Finished(goal_of);
     }
+    let aimed = spread_goals(goals, regions, policy);
     let mut c: Vec<(Candidate, bool)> = (0..estimates.len())
         .filter(|&i| goal_of[i].is_some() && !placed(i) && !tried.given_up.contains(&estimates[i].id))
         .filter_map(|i| {
             let g = goal_of[i]?;
             let e = &estimates[i];
-            let action = action_for(e, &goals[g], estimates, regions, policy, tried)?;
+            let action = action_for(e, &aimed[g], estimates, regions, policy, tried)?;
             let crosses = policy.strategy == Strategy::Default && action_push_m(e, &action, estimates) > 0.0;
             let blocked = blocked(&goals[g], e, estimates, policy.strategy);
             Some((
@@ -704,6 +705,51 @@ fn candidates(
     };
     c.sort_by_key(|(c, crosses)| (c.blocked, *crosses, inside_rp(c), estimates[c.index].id));
     Candidates::Ordered(c.into_iter().map(|(c, _)| c).collect(), goal_of)
+}
+
+/// How close two goals' footprints (the nominal pillow) may come before they count as crowded.
+const CROWDED_GAP_M: f64 = 0.04;
+
+/// Where the default strategy aims each goal's pillow: a goal whose footprint comes within
+/// [`CROWDED_GAP_M`] of another goal's is aimed at a point moved away from that goal by 0.4 ε
+/// (at most 1.5 cm), inside ε, so the two pillows end further apart (kept where the point would
+/// leave R_P). Seen on the twin: two pillows on goals 1.7 cm and 4 cm apart pushed each other
+/// 5-7 cm off them, Move after Move, until both had used their actions (a slide's leading edge
+/// drags the pillowcase beyond the estimated footprint). The paper's: the goals themselves.
+fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<BedPose> {
+    if policy.strategy != Strategy::Default {
+        return goals.to_vec();
+    }
+    let shift = (0.4 * policy.tolerance.position_m).min(0.015);
+    let size = (NOMINAL_LENGTH_M + CROWDED_GAP_M, NOMINAL_WIDTH_M + CROWDED_GAP_M);
+    goals
+        .iter()
+        .enumerate()
+        .map(|(g, goal)| {
+            let (mut ax, mut ay) = (0.0, 0.0);
+            for (h, other) in goals.iter().enumerate() {
+                let d = goal.distance_m(other);
+                if h != g && d > 1e-6 && crate::serve::footprints_overlap(goal, other, size) {
+                    ax += (goal.x_m - other.x_m) / d;
+                    ay += (goal.y_m - other.y_m) / d;
+                }
+            }
+            let n = ax.hypot(ay);
+            if n < 1e-6 {
+                return *goal;
+            }
+            let to = BedPose::new(
+                goal.x_m + shift * ax / n,
+                goal.y_m + shift * ay / n,
+                goal.theta_rad,
+            );
+            if regions.in_placeable(to.x_m, to.y_m) {
+                to
+            } else {
+                *goal
+            }
+        })
+        .collect()
 }
 
 /// What a metre of touching ([`sweep_contact_m`]) costs in a plan, against a metre of pushing
@@ -1551,14 +1597,18 @@ mod tests {
             "{via:?}"
         );
         assert!(r.in_placeable(via.x_m, via.y_m), "{via:?}");
-        // decide sends it that way (pillow 1 is already at its goal)
+        // decide sends it that way (pillow 1 is already at its goal; the goals crowd each
+        // other, so the pillow is aimed 1.5 cm away from the other's: round it to there)
         let goals = [goal, other.pose];
+        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default))[0];
+        assert!(aimed.distance_m(&goal) > 0.01);
+        let via = detour(&mover, &aimed, &both, &r).expect("a way round");
         match decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default()).0 {
             Decision::Act {
                 pillow: 0,
                 action: Action::PillowMove(m),
                 ..
-            } => assert_eq!(m.via, Some(via)),
+            } => assert_eq!((m.via, m.target), (Some(via), aimed)),
             other => panic!("{other:?}"),
         }
         // the paper's Move goes straight
@@ -1786,6 +1836,48 @@ mod tests {
                 other => panic!("beyond R_P and no off-centre grasp fits: a drag, not {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn pillows_on_crowded_goals_are_aimed_apart_inside_epsilon() {
+        let r = regions();
+        // two goals whose footprints come within 2 cm of each other (a four-pillow run that
+        // ping-ponged), and one well clear of both
+        let goals = [
+            BedPose::new(0.257, 0.113, -23f64.to_radians()),
+            BedPose::new(0.292, -0.065, -13f64.to_radians()),
+            BedPose::new(0.30, -0.26, 0.0),
+        ];
+        let p = policy(Strategy::Default);
+        let aimed = spread_goals(&goals, &r, &p);
+        let apart = |a: &[BedPose]| a[0].distance_m(&a[1]);
+        assert!(apart(&aimed) > apart(&goals) + 0.025, "{aimed:?}");
+        for (a, g) in aimed.iter().zip(&goals).take(2) {
+            let d = a.distance_m(g);
+            assert!(d > 0.01 && d <= 0.4 * p.tolerance.position_m + 1e-9, "{d}");
+            assert_eq!(a.theta_rad, g.theta_rad);
+        }
+        assert_eq!(aimed[2], goals[2]);
+        // the Move of a pillow in R_P goes to the aimed point, not the goal
+        let mover = est(0, 0.26, 0.20, 0.0);
+        let far = est(1, 0.30, -0.26, 0.0);
+        match decide(&[mover, far], &goals[..1], &r, &p, &Tried::default()).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => assert_eq!(m.target, goals[0], "a lone goal is aimed at itself"),
+            other => panic!("{other:?}"),
+        }
+        match decide(&[mover, far], &goals[..2], &r, &p, &Tried::default()).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                goal,
+                ..
+            } => assert_eq!(m.target, aimed[goal]),
+            other => panic!("{other:?}"),
+        }
+        // the paper's strategy aims at the goals themselves
+        assert_eq!(spread_goals(&goals, &r, &policy(Strategy::Paper)), goals.to_vec());
     }
 
     #[test]
