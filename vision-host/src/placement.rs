@@ -594,7 +594,9 @@ pub fn decide(
     policy: &Policy,
     tried: &Tried,
 ) -> (Decision, Vec<Option<usize>>) {
-    let (ordered, goal_of) = match candidates(estimates, goals, regions, policy, tried) {
+    // where each goal's pillow is aimed: the same for every candidate and look-ahead step
+    let aimed = spread_goals(goals, regions, policy);
+    let (ordered, goal_of) = match candidates(estimates, goals, &aimed, regions, policy, tried) {
         Candidates::Finished(goal_of) => return (Decision::Finished, goal_of),
         Candidates::Ordered(c, goal_of) => (c, goal_of),
     };
@@ -604,7 +606,7 @@ pub fn decide(
         let pool = if unblocked > 0 { unblocked } else { ordered.len() };
         let costs: Vec<f64> = ordered[..pool]
             .iter()
-            .map(|c| plan_push_m(estimates, goals, regions, policy, tried, c))
+            .map(|c| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c))
             .collect();
         // the least pushing plan; the greedy order among equals
         (0..pool).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
@@ -656,10 +658,11 @@ fn is_placed(e: &Estimate, goal: &BedPose, policy: &Policy, tried: &Tried) -> bo
 
 /// The candidates in the greedy order: unblocked goals first, then (default strategy) those
 /// whose action slides the pillow through no other, then (default) those outside R_P, then by
-/// id.
+/// id. Each pillow's action aims at `aimed` (its goal's [`spread_goals`] point).
 fn candidates(
     estimates: &[Estimate],
     goals: &[BedPose],
+    aimed: &[BedPose],
     regions: &Regions,
     policy: &Policy,
     tried: &Tried,
@@ -674,7 +677,6 @@ fn candidates(
     if covered == goals.len().min(estimates.len().max(1)) && !estimates.is_empty() {
         return Candidates::Finished(goal_of);
     }
-    let aimed = spread_goals(goals, regions, policy);
     let mut c: Vec<(Candidate, bool)> = (0..estimates.len())
         .filter(|&i| goal_of[i].is_some() && !placed(i) && !tried.given_up.contains(&estimates[i].id))
         .filter_map(|i| {
@@ -712,8 +714,8 @@ const CROWDED_GAP_M: f64 = 0.04;
 
 /// Where the default strategy aims each goal's pillow: a goal whose footprint comes within
 /// [`CROWDED_GAP_M`] of another goal's is aimed at a point moved away from that goal by 0.4 ε
-/// (at most 1.5 cm), inside ε, so the two pillows end further apart (kept where the point would
-/// leave R_P). Seen on the twin: two pillows on goals 1.7 cm and 4 cm apart pushed each other
+/// (at most 1.5 cm), inside ε, so the two pillows end further apart (the goal itself where that
+/// point would leave R_P). Seen on the twin: two pillows on goals 1.7 cm and 4 cm apart pushed each other
 /// 5-7 cm off them, Move after Move, until both had used their actions (a slide's leading edge
 /// drags the pillowcase beyond the estimated footprint). The paper's: the goals themselves.
 fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<BedPose> {
@@ -763,6 +765,7 @@ const CONTACT_WEIGHT: f64 = 0.2;
 fn plan_push_m(
     estimates: &[Estimate],
     goals: &[BedPose],
+    aimed: &[BedPose],
     regions: &Regions,
     policy: &Policy,
     tried: &Tried,
@@ -776,7 +779,7 @@ fn plan_push_m(
         push += action_push_m(&sim[i], &action, &sim)
             + CONTACT_WEIGHT * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         sim[i].pose = target_of(&action);
-        step = match candidates(&sim, goals, regions, policy, tried) {
+        step = match candidates(&sim, goals, aimed, regions, policy, tried) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
             Candidates::Finished(_) => None,
         };
@@ -2087,9 +2090,15 @@ mod tests {
             vec![Some(0), Some(1)],
             "the assignment this case is about"
         );
-        let Candidates::Ordered(greedy, _) =
-            candidates(&e, &goals, &r, &policy(Strategy::Default), &Tried::default())
-        else {
+        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default));
+        let Candidates::Ordered(greedy, _) = candidates(
+            &e,
+            &goals,
+            &aimed,
+            &r,
+            &policy(Strategy::Default),
+            &Tried::default(),
+        ) else {
             panic!("not finished")
         };
         assert_eq!(greedy[0].index, 0, "without looking ahead B would go first");
