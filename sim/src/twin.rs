@@ -29,6 +29,8 @@ pub struct TwinState {
     pub sim_time_s: f64,
     /// Pillows moving fast at the last step (diagnostics only).
     fast: Vec<u32>,
+    /// Trace diagnostics: where each object (first box per id) was at the last look, and when.
+    seen_at: (f64, Vec<(u16, [f64; 3])>),
 }
 
 impl TwinState {
@@ -41,6 +43,7 @@ impl TwinState {
             settling: None,
             sim_time_s: 0.0,
             fast: Vec::new(),
+            seen_at: (0.0, Vec::new()),
         }
     }
 
@@ -107,7 +110,49 @@ impl TwinState {
         }
         self.sim_time_s += dt;
         self.log_fast_pillows();
+        self.log_moved_objects();
         finished
+    }
+
+    /// Trace diagnostics: every 0.25 simulated seconds, the objects (pillows, toys, folds: the
+    /// first of each one's boxes) that moved more than 5 mm since the last look, with the
+    /// gripper's position (what pushed what, when a pillow moves without being held).
+    fn log_moved_objects(&mut self) {
+        if !tracing::enabled!(tracing::Level::TRACE) || self.sim_time_s - self.seen_at.0 < 0.25 {
+            return;
+        }
+        let mut now: Vec<(u16, [f64; 3])> = Vec::new();
+        for b in self.world.draw_boxes() {
+            if b.object_id != 0 && now.last().is_none_or(|(id, _)| *id != b.object_id) {
+                let t = b.pose_in_robot.translation.vector;
+                now.push((b.object_id, [t.x, t.y, t.z]));
+            }
+        }
+        let moved: Vec<String> = now
+            .iter()
+            .filter_map(|(id, p)| {
+                let (_, q) = self.seen_at.1.iter().find(|(j, _)| j == id)?;
+                ((p[0] - q[0]).hypot(p[1] - q[1]) > 0.005).then(|| {
+                    format!(
+                        "{id}: ({:.3}, {:.3}) → ({:.3}, {:.3}, z {:.3})",
+                        q[0], q[1], p[0], p[1], p[2]
+                    )
+                })
+            })
+            .collect();
+        if !moved.is_empty() {
+            let tool = niryo_one::kinematics::forward(&self.arm.joints())
+                .translation
+                .vector;
+            tracing::trace!(
+                sim_s = self.sim_time_s,
+                gripper = ?[(tool.x * 1e3).round() / 1e3, (tool.y * 1e3).round() / 1e3, (tool.z * 1e3).round() / 1e3],
+                pinched = ?self.world.pinched_pillow(),
+                "moved (object id: 1.. pillow id + 1, 100.. toys, 200.. folds): {}",
+                moved.join("; ")
+            );
+        }
+        self.seen_at = (self.sim_time_s, now);
     }
 
     /// Debug diagnostics: a pillow that starts moving faster than 1 m/s (thrown by a contact),

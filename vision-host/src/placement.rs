@@ -242,12 +242,7 @@ pub fn free_drag_target(
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
     let (ux, uy) = (first.x_m / r0, first.y_m / r0);
-    let ends_clear = |p: &BedPose| {
-        estimates
-            .iter()
-            .filter(|e| e.id != mover.id)
-            .all(|other| !meets(p, mover, other, 1.0, 0.02))
-    };
+    let ends_clear = |p: &BedPose| ends_clear(mover, p, estimates);
     // the edge wants the target 2 cm inside R_P along each axis (its grid; the hello's
     // polygon is simplified to 1 cm): 3 cm here
     // and the whole pillow 1 cm inside the bed (seen on the twin: targets 20 cm off the line,
@@ -317,6 +312,14 @@ pub fn free_drag_target(
             },
         )
         .map(|(_, _, p)| p)
+}
+
+/// Whether `mover` at `p` keeps 2 cm from every other pillow (a drag target's test).
+fn ends_clear(mover: &Estimate, p: &BedPose, estimates: &[Estimate]) -> bool {
+    estimates
+        .iter()
+        .filter(|e| e.id != mover.id)
+        .all(|other| !meets(p, mover, other, 1.0, 0.02))
 }
 
 /// Whether a pillow of `size` at `pose` lies wholly on the bed, `margin_m` inside its edges.
@@ -682,9 +685,29 @@ fn candidates(
         .filter_map(|i| {
             let g = goal_of[i]?;
             let e = &estimates[i];
-            let action = action_for(e, &aimed[g], estimates, regions, policy, tried)?;
+            let mut action = action_for(e, &aimed[g], estimates, regions, policy, tried)?;
+            let mut blocked = blocked(&goals[g], e, estimates, policy.strategy);
+            if policy.strategy == Strategy::Default
+                && blocked
+                && !regions.in_placeable(e.pose.x_m, e.pose.y_m)
+                && let Some(drag) = drag_action(e, &aimed[g], estimates, regions, policy, tried)
+            {
+                // default: a pillow outside R_P whose goal is blocked is dragged into R_P now
+                // (a drag's target is not the goal) instead of waiting in R_A's outer band (seen
+                // on the twin: while it waited, the slides of the pillows around it, and the
+                // blanket folds they carried along, pushed it out of R_A)
+                action = drag;
+            }
+            if policy.strategy == Strategy::Default
+                && let Action::PillowDrag(d) = &action
+            {
+                // default: a drag waits, like a Move to a blocked goal, while its target cannot
+                // end clear of the other pillows, and only then (seen on the twin: a pillow
+                // dragged onto one lying beside its goal pushed that one off the bed's near
+                // edge; moved first, the neighbour would have made room)
+                blocked = !ends_clear(e, &d.target, estimates);
+            }
             let crosses = policy.strategy == Strategy::Default && action_push_m(e, &action, estimates) > 0.0;
-            let blocked = blocked(&goals[g], e, estimates, policy.strategy);
             Some((
                 Candidate {
                     index: i,
@@ -862,9 +885,26 @@ fn action_for(
             speed_percent: policy.speed_percent,
         }));
     }
-    // default: clear of the other pillows where there is such a place, else where it pushes
-    // least; once refused by the edge (`tried.no_offset`, set in `run_task`), only along the
-    // paper's line towards the base; the paper: that line's target
+    drag_action(e, goal, estimates, regions, policy, tried)
+}
+
+/// The Pillow Drag of `e` (in R_A) into R_P, for a later Move to `goal`. Default: clear of the
+/// other pillows where there is such a place, else where it pushes least; once refused by the
+/// edge (`tried.no_offset`, set in `run_task`), only along the paper's line towards the base;
+/// the paper: that line's target.
+fn drag_action(
+    e: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    regions: &Regions,
+    policy: &Policy,
+    tried: &Tried,
+) -> Option<Action> {
+    let pillow = PillowRef {
+        id: e.id,
+        pose: e.pose,
+        size: e.size,
+    };
     let target = (policy.strategy == Strategy::Default)
         .then(|| {
             let line_only = tried.no_offset.contains(&e.id);
@@ -2158,5 +2198,51 @@ mod tests {
             0.0,
             "the pull itself is clear"
         );
+    }
+
+    #[test]
+    fn a_pillow_outside_rp_whose_goal_is_blocked_is_dragged_in_now() {
+        // B lies 8.5 cm from M's goal (blocked); M, beyond R_P, has a clear drag target
+        let r = regions();
+        let goals = [BedPose::new(0.33, 0.10, 0.0), BedPose::new(0.30, -0.05, 0.0)];
+        let e = [est(0, 0.50, 0.10, 0.0), est(1, 0.30, 0.02, 0.0)];
+        for (s, want_blocked) in [(Strategy::Default, false), (Strategy::Paper, true)] {
+            let aimed = spread_goals(&goals, &r, &policy(s));
+            let Candidates::Ordered(c, goal_of) =
+                candidates(&e, &goals, &aimed, &r, &policy(s), &Tried::default())
+            else {
+                panic!("finished")
+            };
+            assert_eq!(goal_of, vec![Some(0), Some(1)]);
+            let m = c.iter().find(|c| c.index == 0).expect("M is a candidate");
+            assert!(matches!(m.action, Action::PillowDrag(_)), "{s:?}: {:?}", m.action);
+            assert_eq!(m.blocked, want_blocked, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn a_drag_waits_while_its_target_cannot_end_clear() {
+        // R_P a narrow strip with B in it: every drag target of M would land on B
+        let r = Regions {
+            pillow_height_m: 0.065,
+            resolution_m: 0.01,
+            accessible: vec![rect(0.15, 0.55, -0.3, 0.3)],
+            placeable: vec![rect(0.15, 0.42, -0.09, 0.09)],
+        };
+        let goals = [BedPose::new(0.17, 0.0, 0.0), BedPose::new(0.36, 0.0, 0.3)];
+        let e = [est(0, 0.50, 0.0, 0.0), est(1, 0.36, 0.0, 0.0)];
+        for (s, want_blocked) in [(Strategy::Default, true), (Strategy::Paper, false)] {
+            let p = policy(s);
+            let aimed = spread_goals(&goals, &r, &p);
+            let Candidates::Ordered(c, _) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default()) else {
+                panic!("finished")
+            };
+            let m = c.iter().find(|c| c.index == 0).expect("M is a candidate");
+            let Action::PillowDrag(d) = &m.action else {
+                panic!("{:?}", m.action)
+            };
+            assert!(!ends_clear(&e[0], &d.target, &e), "{s:?}: {d:?}");
+            assert_eq!(m.blocked, want_blocked, "{s:?}");
+        }
     }
 }
