@@ -314,6 +314,13 @@ pub fn free_drag_target(
         .map(|(_, _, p)| p)
 }
 
+/// `tried` with pillow `id` to be dragged in before it is moved ([`Tried::drag_first`]).
+fn drag_now(tried: &Tried, id: u32) -> Tried {
+    let mut t = tried.clone();
+    t.drag_first.push(id);
+    t
+}
+
 /// Whether `mover` at `p` keeps 2 cm from every other pillow (a drag target's test).
 fn ends_clear(mover: &Estimate, p: &BedPose, estimates: &[Estimate]) -> bool {
     estimates
@@ -690,7 +697,8 @@ fn candidates(
             if policy.strategy == Strategy::Default
                 && blocked
                 && !regions.in_placeable(e.pose.x_m, e.pose.y_m)
-                && let Some(drag) = drag_action(e, &aimed[g], estimates, regions, policy, tried)
+                && let Some(drag) =
+                    action_for(e, &aimed[g], estimates, regions, policy, &drag_now(tried, e.id))
             {
                 // default: a pillow outside R_P whose goal is blocked is dragged into R_P now
                 // (a drag's target is not the goal) instead of waiting in R_A's outer band (seen
@@ -885,26 +893,9 @@ fn action_for(
             speed_percent: policy.speed_percent,
         }));
     }
-    drag_action(e, goal, estimates, regions, policy, tried)
-}
-
-/// The Pillow Drag of `e` (in R_A) into R_P, for a later Move to `goal`. Default: clear of the
-/// other pillows where there is such a place, else where it pushes least; once refused by the
-/// edge (`tried.no_offset`, set in `run_task`), only along the paper's line towards the base;
-/// the paper: that line's target.
-fn drag_action(
-    e: &Estimate,
-    goal: &BedPose,
-    estimates: &[Estimate],
-    regions: &Regions,
-    policy: &Policy,
-    tried: &Tried,
-) -> Option<Action> {
-    let pillow = PillowRef {
-        id: e.id,
-        pose: e.pose,
-        size: e.size,
-    };
+    // default: clear of the other pillows where there is such a place, else where it pushes
+    // least; once refused by the edge (`tried.no_offset`, set in `run_task`), only along the
+    // paper's line towards the base; the paper: that line's target
     let target = (policy.strategy == Strategy::Default)
         .then(|| {
             let line_only = tried.no_offset.contains(&e.id);
