@@ -27,11 +27,7 @@ pub fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    pillow_protocol::node::free_loopback_port().unwrap()
 }
 
 /// A twin with its servers; shut down when dropped. The servers run on their own runtime

@@ -81,10 +81,9 @@ pub fn preflight(cfg: &StackConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A free TCP port on loopback (the OS picks it; it is released again at once).
+/// A free TCP port on loopback, outside the ephemeral range ([`pillow_protocol::node::free_loopback_port`]).
 pub fn free_port() -> anyhow::Result<u16> {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port on 127.0.0.1")?;
-    Ok(listener.local_addr()?.port())
+    pillow_protocol::node::free_loopback_port().context("finding a free port on 127.0.0.1")
 }
 
 /// A child process, killed when dropped.

@@ -135,6 +135,27 @@ pub struct Node {
     session: Session,
 }
 
+/// A TCP port on 127.0.0.1 that is free now, for a process started next to listen on (a local
+/// stack, a test). Drawn from 20000-32767, below Linux's ephemeral range (32768-60999): the
+/// kernel hands out ports for port 0 from the range it gives outgoing connections, so such a
+/// port could be taken between being found and being listened on (seen once: a bench's
+/// edge-controller could not listen, "Address already in use"). Spread by process id and a
+/// per-process counter, so parallel tests and processes rarely try the same one.
+pub fn free_loopback_port() -> std::io::Result<u16> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    const LOW: u32 = 20_000;
+    const SPAN: u32 = 12_768;
+    let start = std::process::id().wrapping_mul(2_654_435_761) % SPAN;
+    for _ in 0..256 {
+        let port = (LOW + (start + NEXT.fetch_add(97, Ordering::Relaxed)) % SPAN) as u16;
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            return Ok(port);
+        }
+    }
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
 /// Opens a session from the shared flags.
 pub async fn open(args: &ZenohArgs) -> Result<Node, NodeError> {
     let config = args.to_config()?;

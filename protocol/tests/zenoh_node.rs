@@ -11,11 +11,17 @@ use tokio::time::timeout;
 const T: Duration = Duration::from_secs(10);
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    pillow_protocol::node::free_loopback_port().unwrap()
+}
+
+#[test]
+fn free_ports_lie_below_the_ephemeral_range_and_differ() {
+    let (a, b) = (free_port(), free_port());
+    assert_ne!(a, b);
+    for p in [a, b] {
+        assert!((20_000..32_768).contains(&p), "{p}");
+        std::net::TcpListener::bind(("127.0.0.1", p)).expect("the port is free");
+    }
 }
 
 async fn pair() -> (pillow_protocol::node::Node, pillow_protocol::node::Node) {

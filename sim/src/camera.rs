@@ -253,6 +253,8 @@ pub struct CameraTwin {
     frame: Frame,
     sequence: u64,
     noise_seed: u64,
+    /// The scenario's noise stream: its seed and the sequence number it started after.
+    scenario_noise: (u64, u64),
 }
 
 impl CameraTwin {
@@ -273,6 +275,7 @@ impl CameraTwin {
             frame: Frame::empty(),
             sequence: 0,
             noise_seed,
+            scenario_noise: (0, 0),
         }
     }
 
@@ -304,13 +307,20 @@ impl CameraTwin {
         }
     }
 
+    /// Starts the sensor noise of scenario `seed` afresh: its k-th frame gets the same noise
+    /// whatever was rendered before, so one run replayed alone (`--runs 1 --seed S`) sees what
+    /// it saw as run S of a longer set. Frame sequence numbers keep counting up.
+    pub fn reseed_noise(&mut self, seed: u64) {
+        self.scenario_noise = (seed.wrapping_mul(0xD1B5_4A32_D192_ED03), self.sequence);
+    }
+
     /// Renders `meshes` with the sensor model; each frame gets its own noise.
     pub fn render(&mut self, meshes: &[Mesh]) -> &Frame {
         self.sequence += 1;
-        let seed = self
-            .noise_seed
+        let (scenario, since) = self.scenario_noise;
+        let seed = (self.noise_seed ^ scenario)
             .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(self.sequence);
+            .wrapping_add(self.sequence - since);
         self.renderer.render_into(
             meshes,
             &self.model,

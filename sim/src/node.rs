@@ -115,7 +115,10 @@ impl TwinServices {
             request.scenario.seed,
         );
         self.twin.with(|s| s.world = world);
-        self.camera().vary_lighting(request.scenario.seed);
+        let mut camera = self.camera();
+        camera.vary_lighting(request.scenario.seed);
+        camera.reseed_noise(request.scenario.seed);
+        drop(camera);
         SimResetReply::Ready {
             starts: layout.starts,
             goals: layout.goals,

@@ -195,6 +195,31 @@ fn same_seed_and_commands_give_the_same_truth() {
 }
 
 #[test]
+fn a_reset_scenario_sees_the_same_frames_whatever_was_rendered_before() {
+    // run S of a bench set replays alone: the sensor noise restarts with the scenario's seed
+    let first_frame = |frames_before: usize| {
+        let s = services(4);
+        for _ in 0..frames_before {
+            let _ = s.capture(DepthEncoding::U16Le);
+        }
+        let _ = s.reset(&paper(21, 2, 2));
+        s.capture(DepthEncoding::U16Le)
+    };
+    let (alone, after) = (first_frame(0), first_frame(3));
+    assert_eq!(
+        after.sequence,
+        alone.sequence + 3,
+        "sequence numbers keep counting up"
+    );
+    assert!(alone.depth == after.depth && alone.color == after.color);
+    // and the noise is drawn afresh per frame: the next frame differs
+    let s = services(4);
+    let _ = s.reset(&paper(21, 2, 2));
+    let (a, b) = (s.capture(DepthEncoding::U16Le), s.capture(DepthEncoding::U16Le));
+    assert!(a.depth != b.depth);
+}
+
+#[test]
 fn a_checkerboard_on_the_bed_renders_its_squares_in_place() {
     use pillow_sim::camera::Checkerboard;
     let site = Site::paper_default();
@@ -227,11 +252,7 @@ fn a_checkerboard_on_the_bed_renders_its_squares_in_place() {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn capture_reset_and_truth_over_zenoh() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = pillow_protocol::node::free_loopback_port().unwrap();
     let ep = format!("tcp/127.0.0.1:{port}");
     let server = open(&ZenohArgs::loopback_peer(vec![ep.clone()], vec![]))
         .await

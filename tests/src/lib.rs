@@ -50,9 +50,7 @@ pub fn bin(package: &str, bin: &str) -> anyhow::Result<PathBuf> {
 }
 
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map_or(0, |a| a.port())
+    pillow_protocol::node::free_loopback_port().unwrap_or(0)
 }
 
 /// A child process killed when dropped; its output goes to `<log dir>/<name>.log`.

@@ -123,11 +123,7 @@ async fn a_capture_from_the_twin_over_zenoh_decodes_and_reprojects() {
     use pillow_sim::camera::{CameraTwin, true_mount};
     use pillow_sim::node::{TwinServices, serve};
     use pillow_sim::twin::{Twin, TwinState};
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = pillow_protocol::node::free_loopback_port().unwrap();
     let ep = format!("tcp/127.0.0.1:{port}");
     let server = open(&ZenohArgs::loopback_peer(vec![ep.clone()], vec![]))
         .await

@@ -112,7 +112,7 @@ pub fn settings(robot: &RobotId, watchdog_ms: u64, resolution_m: f64) -> EdgeSet
 }
 
 pub fn free_port() -> BenchResult<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+    Ok(pillow_protocol::node::free_loopback_port()?)
 }
 
 /// Sends commands as `id` and reads their statuses.
