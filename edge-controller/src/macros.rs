@@ -80,7 +80,7 @@ impl Default for MacroParams {
             approach_clearance_m: 0.05,
             side_grasp_height_m: 0.03,
             side_pitches_rad: vec![0.0, FRAC_PI_8, 2.0 * FRAC_PI_8, 3.0 * FRAC_PI_8],
-            drag_edge_inset_m: 0.0125,
+            drag_edge_inset_m: niryo_one::regions::DRAG_EDGE_INSET_M,
             drag_standoff_m: 0.06,
             slide_step_m: 0.02,
             slide_step_rad: 10f64.to_radians(),
@@ -552,13 +552,7 @@ fn drag_approaches(c: &BedPose, size: &PillowSize, inset_m: f64) -> Vec<(f64, f6
         })
         .collect();
     // along the robot's line: the ray from the centre towards the base leaves the outline here
-    let along = (ux * co + uy * s).abs();
-    let across = (-ux * s + uy * co).abs();
-    let exit = [(size.length_m / 2.0, along), (size.width_m / 2.0, across)]
-        .iter()
-        .filter(|(_, d)| *d > 1e-9)
-        .map(|(half, d)| half / d)
-        .fold(f64::INFINITY, f64::min);
+    let exit = niryo_one::regions::base_line_exit_m(c.theta_rad, size.length_m, size.width_m, ux, uy);
     let reach = (exit - inset_m).max(0.0);
     out.push((uy.atan2(ux), c.x_m - ux * reach, c.y_m - uy * reach));
     out

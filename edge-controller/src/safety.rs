@@ -3,7 +3,9 @@
 //!
 //! - [`check_action`]: the command itself: finite numbers, a real pillow size, the speed cap,
 //!   and the regions (a Pillow Move's pillow, via and target in R_P; a Pillow Drag's pillow in
-//!   R_A and its target in R_P with a margin, closer to the robot; a point move over the bed);
+//!   R_A, or its grasp along the line to the base within R_A's rule
+//!   ([`niryo_one::regions::base_line_drag_test_point`]), and its target in R_P with a margin,
+//!   closer to the robot; a point move over the bed);
 //! - [`check_plan`]: the planned joint waypoints: each inside the URDF joint limits, and the
 //!   gripper (grasp point and tool flange) never below the bed surface plus the clearance
 //!   along the joint-space interpolation, sampled every ≤ 1 cm of tool travel; only the
@@ -180,7 +182,21 @@ pub fn check_action(action: &Action, ws: &Workspace) -> Result<(), RejectReason>
             finite_pose("target", &d.target)?;
             check_speed(d.speed_percent, ws.safety.speed_cap_percent)?;
             let (c, t) = (&d.pillow.pose, &d.target);
-            in_region(ws, "pillow centre", false, c.x_m, c.y_m)?;
+            // R_A's rule grasps 5.25 cm in from the centre along the line to the base; the
+            // drag along that line grasps the outline where that line leaves it, which for a
+            // pillow with a short side or a corner towards the robot lies further in: its
+            // grasp is checked by the same rule (the IK of the plan has the last word)
+            let along_line = niryo_one::regions::base_line_drag_test_point(
+                [c.x_m, c.y_m],
+                c.theta_rad,
+                d.pillow.size.length_m,
+                d.pillow.size.width_m,
+                ws.macros.drag_edge_inset_m,
+                ws.regions.params.drag_grasp_offset_m,
+            );
+            if !ws.regions.in_accessible(along_line[0], along_line[1]) {
+                in_region(ws, "pillow centre", false, c.x_m, c.y_m)?;
+            }
             let m = ws.safety.drag_target_margin_m;
             for (dx, dy, what) in [
                 (0.0, 0.0, "target"),

@@ -217,3 +217,88 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
         misses.len()
     );
 }
+
+/// A pillow just beyond R_A with a short side towards the robot: R_A's rule grasps 5.25 cm in
+/// from the centre, the drag along the line to the base grasps 8.75 cm in, within reach, so
+/// the edge accepts it (`base_line_drag_test_point`) and, executed on the twin's arm and
+/// physics, it lands within ε of its target; turned a quarter (a long side towards the robot,
+/// R_A's own case) it is refused as outside R_A.
+#[test]
+fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line() {
+    use edge_controller::driver::GripperAction;
+    use edge_controller::macros::{MacroParams, StepKind, Workspace, plan};
+    use edge_controller::safety::{SafetyParams, check_action};
+    use pillow_protocol::edge_to_host::RejectReason;
+    use pillow_protocol::sim::PillowKind;
+    use pillow_sim::experiments::Bench;
+    use pillow_sim::params::PhysicsParams;
+
+    let site = Site::paper_default();
+    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
+    let ws = Workspace::new(
+        site.bed,
+        Tool::Gripper1,
+        regions,
+        MacroParams::default(),
+        SafetyParams::default(),
+    )
+    .unwrap();
+    let mut tried = 0;
+    for bearing in [-0.4f64, 0.0, 0.4] {
+        let (ux, uy) = (bearing.cos(), bearing.sin());
+        // 1.5 cm beyond the last centre in R_A along this line from the base
+        let last = (30..80)
+            .map(|k| k as f64 * 0.01)
+            .filter(|r| ws.regions.in_accessible(ux * r, uy * r))
+            .fold(0.0, f64::max);
+        let r = last + 0.015;
+        let (x, y) = (ux * r, uy * r);
+        if !site.bed.contains(x + 0.1 * ux, y + 0.1 * uy, 0.0) {
+            continue;
+        }
+        assert!(!ws.regions.in_accessible(x, y));
+        let target = radial_target(&BedPose::new(x, y, bearing), &ws.regions).expect("a target in R_P");
+        let turned = Action::PillowDrag(PillowDrag {
+            pillow: orange(BedPose::new(x, y, bearing + std::f64::consts::FRAC_PI_2)),
+            target,
+            speed_percent: 40,
+        });
+        match check_action(&turned, &ws) {
+            Err(RejectReason::OutsideRegion { what, .. }) => assert_eq!(what, "pillow centre"),
+            other => panic!("a long side towards the robot at {r:.3} m: {other:?}"),
+        }
+        let start = BedPose::new(x, y, bearing);
+        let mut bench = Bench::new(
+            &site,
+            PhysicsParams::default(),
+            start,
+            &PillowKind::paper_orange(),
+        );
+        bench.arm = Arm::ready(ArmConfig::default(), PARK);
+        let truth = bench.pose();
+        let target = BedPose::new(target.x_m, target.y_m, truth.theta_rad);
+        let action = Action::PillowDrag(PillowDrag {
+            pillow: orange(truth),
+            target,
+            speed_percent: 40,
+        });
+        check_action(&action, &ws).unwrap_or_else(|e| panic!("{truth:?}: {e:?}"));
+        let p = plan(&action, PARK, &ws).unwrap_or_else(|e| panic!("{truth:?}: {e:?}"));
+        for step in &p.steps {
+            match &step.kind {
+                StepKind::Move { target, .. } => bench.go_to(*target),
+                StepKind::Gripper(g) => bench.gripper(matches!(g, GripperAction::Close)),
+            }
+            .unwrap_or_else(|e| panic!("{truth:?} at {}: {e}", step.what));
+        }
+        bench.world.settle(3.0);
+        let end = bench.pose();
+        assert!(
+            Tolerance::default().accepts(&end, &target),
+            "{truth:?} → {end:?}, target {target:?}: {:?}",
+            bench.events
+        );
+        tried += 1;
+    }
+    assert!(tried >= 2, "{tried} lines had room on the bed");
+}

@@ -699,6 +699,54 @@ pub fn is_placeable(
     ))
 }
 
+/// How far the edge controller's drag grasps inside a pillow's outline (its default
+/// `drag_edge_inset_m`; R_A's `drag_grasp_offset_m` of −5.25 cm is this inside the near side of
+/// a pillow 13 cm wide whose long side faces the robot).
+pub const DRAG_EDGE_INSET_M: f64 = 0.0125;
+
+/// How far from a pillow's centre the line from the centre towards the robot base leaves the
+/// pillow's outline, a `length_m` × `width_m` rectangle at yaw `theta_rad`; `(ux, uy)` is the
+/// unit vector from the base through the centre.
+pub fn base_line_exit_m(theta_rad: f64, length_m: f64, width_m: f64, ux: f64, uy: f64) -> f64 {
+    let (s, c) = theta_rad.sin_cos();
+    let along = (ux * c + uy * s).abs();
+    let across = (-ux * s + uy * c).abs();
+    [(length_m / 2.0, along), (width_m / 2.0, across)]
+        .iter()
+        .filter(|(_, d)| *d > 1e-9)
+        .map(|(half, d)| half / d)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The point whose R_A rule checks the grasp that a drag along the line to the base makes on a
+/// pillow centred at `centre_in_robot_m` (yaw `theta_rad`, `length_m` × `width_m`): that grasp
+/// lies `inset_m` inside where the line leaves the outline ([`base_line_exit_m`]), on the same
+/// line and approached along it, as the rule's grasp `drag_grasp_offset_m` from the point it
+/// tests. The centre itself for the rule's own case (a 13 cm side facing the robot, the
+/// default inset); further in along the line when the outline reaches further towards the
+/// base (a short side or a corner facing the robot): such a pillow can be dragged from beyond
+/// R_A.
+pub fn base_line_drag_test_point(
+    centre_in_robot_m: [f64; 2],
+    theta_rad: f64,
+    length_m: f64,
+    width_m: f64,
+    inset_m: f64,
+    drag_grasp_offset_m: f64,
+) -> [f64; 2] {
+    let [x, y] = centre_in_robot_m;
+    let radius = x.hypot(y);
+    let (ux, uy) = if radius > 1e-9 {
+        (x / radius, y / radius)
+    } else {
+        (1.0, 0.0)
+    };
+    let reach = (base_line_exit_m(theta_rad, length_m, width_m, ux, uy) - inset_m).max(0.0);
+    // the grasp at centre − reach·u is the rule's grasp (offset·u from it) of this point
+    let shift = reach + drag_grasp_offset_m;
+    [x - ux * shift, y - uy * shift]
+}
+
 /// Whether a pillow centred at the robot-frame point is in R_A, checked exactly at that point.
 pub fn is_accessible(
     centre_in_robot_m: [f64; 2],
@@ -1002,5 +1050,29 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(err, RegionError::UnknownGraspPoint(Tool::VacuumPump1));
+    }
+
+    #[test]
+    fn the_drag_along_the_base_line_is_tested_where_its_grasp_lies() {
+        let (l, w, inset, offset) = (0.20, 0.13, DRAG_EDGE_INSET_M, -0.0525);
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-9;
+        // the line leaves the outline through the side it meets first
+        assert!((base_line_exit_m(0.0, l, w, 1.0, 0.0) - 0.10).abs() < 1e-12);
+        assert!((base_line_exit_m(PI / 2.0, l, w, 1.0, 0.0) - 0.065).abs() < 1e-12);
+        let diagonal = base_line_exit_m(PI / 4.0, l, w, 1.0, 0.0);
+        assert!((diagonal - 0.065 * 2f64.sqrt()).abs() < 1e-12, "{diagonal}");
+        // a long side towards the robot: R_A's own case, the centre itself
+        let p = base_line_drag_test_point([0.5, 0.0], PI / 2.0, l, w, inset, offset);
+        assert!(close(p, [0.5, 0.0]), "{p:?}");
+        // a short side towards the robot: its grasp lies 3.5 cm further in
+        let p = base_line_drag_test_point([0.5, 0.0], 0.0, l, w, inset, offset);
+        assert!(close(p, [0.465, 0.0]), "{p:?}");
+        // the same off the axis, along the line from the base (a half turn is the same pillow)
+        let (c, r) = ([0.3, 0.4], 0.5);
+        let a = 0.4f64.atan2(0.3);
+        for theta in [a, a + PI] {
+            let p = base_line_drag_test_point(c, theta, l, w, inset, offset);
+            assert!(close(p, [0.3 * (r - 0.035) / r, 0.4 * (r - 0.035) / r]), "{p:?}");
+        }
     }
 }

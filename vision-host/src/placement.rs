@@ -161,9 +161,9 @@ pub fn assign_goals(
         return vec![None; estimates.len()];
     }
     let poses: Vec<BedPose> = estimates.iter().map(|e| e.pose).collect();
-    let movable: Vec<bool> = poses
+    let movable: Vec<bool> = estimates
         .iter()
-        .map(|p| regions.in_accessible(p.x_m, p.y_m))
+        .map(|e| reachable(regions, e, strategy))
         .collect();
     let w = CostWeights::default();
     let solve = |c: &[Vec<f64>]| match strategy {
@@ -842,6 +842,27 @@ fn action_sweep(mover: &Estimate, action: &Action, sweep: impl Fn(&Estimate, &Be
     }
 }
 
+/// Whether the arm can act on pillow `e`: its centre in R_A; for the default strategy also a
+/// pillow beyond R_A whose drag along the line to the base grasps within R_A's rule (its short
+/// side or a corner towards the robot: [`niryo_one::regions::base_line_drag_test_point`], with
+/// the edge's default inset and R_A's grasp offset; the edge checks the same). Seen on the
+/// twin: pillows nudged 1-2 cm out of R_A by their neighbours' slides were reported
+/// unreachable although the drag's grasp along that line lay 3.5 cm inside reach.
+fn reachable(regions: &Regions, e: &Estimate, strategy: Strategy) -> bool {
+    regions.in_accessible(e.pose.x_m, e.pose.y_m)
+        || (strategy == Strategy::Default && {
+            let [x, y] = niryo_one::regions::base_line_drag_test_point(
+                [e.pose.x_m, e.pose.y_m],
+                e.pose.theta_rad,
+                e.size.length_m,
+                e.size.width_m,
+                niryo_one::regions::DRAG_EDGE_INSET_M,
+                niryo_one::regions::RegionParams::paper_default().drag_grasp_offset_m,
+            );
+            regions.in_accessible(x, y)
+        })
+}
+
 /// The action for pillow `e` towards `goal`: a Pillow Move from R_P; from R_A only, the
 /// default's off-centre Move where one fits, else a Drag into R_P; `None` when unreachable
 /// (reported by the caller) or there is nowhere to drag it.
@@ -877,7 +898,7 @@ fn action_for(
         }
         return Some(Action::PillowMove(m));
     }
-    if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+    if !reachable(regions, e, policy.strategy) {
         return None;
     }
     let ours = policy.strategy == Strategy::Default && !tried.no_offset.contains(&e.id);
@@ -1216,7 +1237,7 @@ pub async fn run_task(
                 actions: 0,
             });
             entry.estimate = Some(e.pose);
-            if !regions.in_accessible(e.pose.x_m, e.pose.y_m) {
+            if !reachable(&regions, e, task.strategy) {
                 entry.outcome = PillowOutcome::Unreachable;
                 if !tried.given_up.contains(&e.id) {
                     tried.given_up.push(e.id);
@@ -2235,5 +2256,43 @@ mod tests {
             assert!(!ends_clear(&e[0], &d.target, &e), "{s:?}: {d:?}");
             assert_eq!(m.blocked, want_blocked, "{s:?}");
         }
+    }
+
+    #[test]
+    fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_by_the_default() {
+        // R_A ends at x = 0.55; at 0.57 the drag along the line grasps 8.75 cm in, at 0.4825
+        let goals = [BedPose::new(0.30, 0.15, 0.0)];
+        let r = regions();
+        let act = |s: Strategy, theta: f64| {
+            decide(
+                &[est(0, 0.57, 0.0, theta)],
+                &goals,
+                &r,
+                &policy(s),
+                &Tried::default(),
+            )
+            .0
+        };
+        assert!(
+            matches!(
+                act(Strategy::Default, 0.0),
+                Decision::Act {
+                    action: Action::PillowDrag(_),
+                    ..
+                }
+            ),
+            "{:?}",
+            act(Strategy::Default, 0.0)
+        );
+        assert_eq!(
+            act(Strategy::Paper, 0.0),
+            Decision::Stuck,
+            "the paper: outside R_A"
+        );
+        assert_eq!(
+            act(Strategy::Default, std::f64::consts::FRAC_PI_2),
+            Decision::Stuck,
+            "a long side towards the robot: R_A's own case"
+        );
     }
 }
