@@ -524,12 +524,7 @@ struct DragWaypoints {
 /// through the centre, reaching in from where it crosses the pillow's outline. Nearest to the
 /// robot's line first.
 fn drag_approaches(c: &BedPose, size: &PillowSize, inset_m: f64) -> Vec<(f64, f64, f64)> {
-    let radius = c.x_m.hypot(c.y_m);
-    let (ux, uy) = if radius > 1e-9 {
-        (c.x_m / radius, c.y_m / radius)
-    } else {
-        (1.0, 0.0)
-    };
+    let (ux, uy) = niryo_one::regions::away_from_base(c.x_m, c.y_m);
     let (s, co) = c.theta_rad.sin_cos();
     // the outward normals of the four edges and their distance from the centre
     let edges = [

@@ -136,6 +136,57 @@ fn radial_target(pose: &BedPose, regions: &EdgeRegions) -> Option<BedPose> {
     None
 }
 
+/// The edge's workspace on the paper's site, its regions on a 1 cm grid.
+fn fine_workspace(site: &Site) -> edge_controller::macros::Workspace {
+    use edge_controller::macros::{MacroParams, Workspace};
+    use edge_controller::safety::SafetyParams;
+    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
+    Workspace::new(
+        site.bed,
+        Tool::Gripper1,
+        regions,
+        MacroParams::default(),
+        SafetyParams::default(),
+    )
+    .unwrap()
+}
+
+/// The twin's arm and physics in-process (no servers): one orange pillow at `start`, the arm
+/// parked.
+fn twin_bench(site: &Site, start: BedPose) -> pillow_sim::experiments::Bench {
+    use pillow_protocol::sim::PillowKind;
+    use pillow_sim::params::PhysicsParams;
+    let mut bench = pillow_sim::experiments::Bench::new(
+        site,
+        PhysicsParams::default(),
+        start,
+        &PillowKind::paper_orange(),
+    );
+    bench.arm = Arm::ready(ArmConfig::default(), PARK);
+    bench
+}
+
+/// Plans `action` from the park pose, executes it step by step on `bench`, lets the world
+/// settle and returns the pillow's pose.
+fn run_on_twin(
+    bench: &mut pillow_sim::experiments::Bench,
+    action: &Action,
+    ws: &edge_controller::macros::Workspace,
+) -> BedPose {
+    use edge_controller::driver::GripperAction;
+    use edge_controller::macros::{StepKind, plan};
+    let p = plan(action, PARK, ws).unwrap_or_else(|e| panic!("{action:?}: {e:?}"));
+    for step in &p.steps {
+        match &step.kind {
+            StepKind::Move { target, .. } => bench.go_to(*target),
+            StepKind::Gripper(g) => bench.gripper(matches!(g, GripperAction::Close)),
+        }
+        .unwrap_or_else(|e| panic!("{action:?} at {}: {e}", step.what));
+    }
+    bench.world.settle(3.0);
+    bench.pose()
+}
+
 /// The edge's Pillow Drag plan for pillows all over R_A \ R_P, at orientations every 30°,
 /// executed step by step on the twin's arm and physics in-process (no servers, so a sweep
 /// stays fast): every one must end within ε of its target. Before the fix, pillows oblique to
@@ -144,23 +195,8 @@ fn radial_target(pose: &BedPose, regions: &EdgeRegions) -> Option<BedPose> {
 /// `cargo test -p edge-controller --release --test tests drag_sweep -- --nocapture` prints each.
 #[test]
 fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
-    use edge_controller::driver::GripperAction;
-    use edge_controller::macros::{MacroParams, StepKind, Workspace, plan};
-    use edge_controller::safety::SafetyParams;
-    use pillow_protocol::sim::PillowKind;
-    use pillow_sim::experiments::Bench;
-    use pillow_sim::params::PhysicsParams;
-
     let site = Site::paper_default();
-    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
-    let ws = Workspace::new(
-        site.bed,
-        Tool::Gripper1,
-        regions,
-        MacroParams::default(),
-        SafetyParams::default(),
-    )
-    .unwrap();
+    let ws = fine_workspace(&site);
     let mut misses = Vec::new();
     let mut total = 0;
     for y in [-0.30, -0.2, -0.1, 0.0, 0.1, 0.2, 0.30] {
@@ -170,13 +206,7 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
             }
             for a in [0.0f64, 30.0, 60.0, 90.0, 120.0, 150.0] {
                 let start = BedPose::new(x, y, a.to_radians());
-                let mut bench = Bench::new(
-                    &site,
-                    PhysicsParams::default(),
-                    start,
-                    &PillowKind::paper_orange(),
-                );
-                bench.arm = Arm::ready(ArmConfig::default(), PARK);
+                let mut bench = twin_bench(&site, start);
                 let truth = bench.pose();
                 let target = radial_target(&truth, &ws.regions).expect("a target in R_P");
                 let action = Action::PillowDrag(PillowDrag {
@@ -184,16 +214,7 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
                     target,
                     speed_percent: 40,
                 });
-                let p = plan(&action, PARK, &ws).unwrap_or_else(|e| panic!("{start:?}: {e:?}"));
-                for step in &p.steps {
-                    match &step.kind {
-                        StepKind::Move { target, .. } => bench.go_to(*target),
-                        StepKind::Gripper(g) => bench.gripper(matches!(g, GripperAction::Close)),
-                    }
-                    .unwrap_or_else(|e| panic!("{start:?} at {}: {e}", step.what));
-                }
-                bench.world.settle(3.0);
-                let end = bench.pose();
+                let end = run_on_twin(&mut bench, &action, &ws);
                 let ok = Tolerance::default().accepts(&end, &target);
                 total += 1;
                 eprintln!(
@@ -225,24 +246,11 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
 /// R_A's own case) it is refused as outside R_A.
 #[test]
 fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line() {
-    use edge_controller::driver::GripperAction;
-    use edge_controller::macros::{MacroParams, StepKind, Workspace, plan};
-    use edge_controller::safety::{SafetyParams, check_action};
+    use edge_controller::safety::check_action;
     use pillow_protocol::edge_to_host::RejectReason;
-    use pillow_protocol::sim::PillowKind;
-    use pillow_sim::experiments::Bench;
-    use pillow_sim::params::PhysicsParams;
 
     let site = Site::paper_default();
-    let regions = EdgeRegions::compute(&site.bed, Tool::Gripper1, 0.065, 0.01).unwrap();
-    let ws = Workspace::new(
-        site.bed,
-        Tool::Gripper1,
-        regions,
-        MacroParams::default(),
-        SafetyParams::default(),
-    )
-    .unwrap();
+    let ws = fine_workspace(&site);
     let mut tried = 0;
     for bearing in [-0.4f64, 0.0, 0.4] {
         let (ux, uy) = (bearing.cos(), bearing.sin());
@@ -268,13 +276,7 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
             other => panic!("a long side towards the robot at {r:.3} m: {other:?}"),
         }
         let start = BedPose::new(x, y, bearing);
-        let mut bench = Bench::new(
-            &site,
-            PhysicsParams::default(),
-            start,
-            &PillowKind::paper_orange(),
-        );
-        bench.arm = Arm::ready(ArmConfig::default(), PARK);
+        let mut bench = twin_bench(&site, start);
         let truth = bench.pose();
         let target = BedPose::new(target.x_m, target.y_m, truth.theta_rad);
         let action = Action::PillowDrag(PillowDrag {
@@ -283,16 +285,7 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
             speed_percent: 40,
         });
         check_action(&action, &ws).unwrap_or_else(|e| panic!("{truth:?}: {e:?}"));
-        let p = plan(&action, PARK, &ws).unwrap_or_else(|e| panic!("{truth:?}: {e:?}"));
-        for step in &p.steps {
-            match &step.kind {
-                StepKind::Move { target, .. } => bench.go_to(*target),
-                StepKind::Gripper(g) => bench.gripper(matches!(g, GripperAction::Close)),
-            }
-            .unwrap_or_else(|e| panic!("{truth:?} at {}: {e}", step.what));
-        }
-        bench.world.settle(3.0);
-        let end = bench.pose();
+        let end = run_on_twin(&mut bench, &action, &ws);
         assert!(
             Tolerance::default().accepts(&end, &target),
             "{truth:?} → {end:?}, target {target:?}: {:?}",

@@ -140,7 +140,7 @@ impl RegionParams {
         RegionParams {
             tool: Tool::Gripper1,
             pillow_height_m: 0.065,
-            drag_grasp_offset_m: -0.0525,
+            drag_grasp_offset_m: DRAG_GRASP_OFFSET_M,
             grasp_depth_m: 0.015,
             approach_clearance_m: 0.05,
             side_grasp_height_m: 0.03,
@@ -659,12 +659,7 @@ fn drag_reachable_with(
     seeds: &mut Seeds,
 ) -> bool {
     let [x, y] = centre_in_robot_m;
-    let radius = x.hypot(y);
-    let (ux, uy) = if radius > 1e-9 {
-        (x / radius, y / radius)
-    } else {
-        (1.0, 0.0)
-    };
+    let (ux, uy) = away_from_base(x, y);
     let point = Point3::new(
         x + params.drag_grasp_offset_m * ux,
         y + params.drag_grasp_offset_m * uy,
@@ -698,6 +693,21 @@ pub fn is_placeable(
         &mut Seeds::new(params),
     ))
 }
+
+/// The unit vector from the robot base through the robot-frame point (x, y) on the bed plane:
+/// the direction a drag pulls against; +x at the base itself.
+pub fn away_from_base(x_m: f64, y_m: f64) -> (f64, f64) {
+    let radius = x_m.hypot(y_m);
+    if radius > 1e-9 {
+        (x_m / radius, y_m / radius)
+    } else {
+        (1.0, 0.0)
+    }
+}
+
+/// The paper's `drag_grasp_offset_m` ([`RegionParams::paper_default`]): 5.25 cm from the
+/// centre towards the robot.
+pub const DRAG_GRASP_OFFSET_M: f64 = -0.0525;
 
 /// How far the edge controller's drag grasps inside a pillow's outline (its default
 /// `drag_edge_inset_m`; R_A's `drag_grasp_offset_m` of −5.25 cm is this inside the near side of
@@ -735,12 +745,7 @@ pub fn base_line_drag_test_point(
     drag_grasp_offset_m: f64,
 ) -> [f64; 2] {
     let [x, y] = centre_in_robot_m;
-    let radius = x.hypot(y);
-    let (ux, uy) = if radius > 1e-9 {
-        (x / radius, y / radius)
-    } else {
-        (1.0, 0.0)
-    };
+    let (ux, uy) = away_from_base(x, y);
     let reach = (base_line_exit_m(theta_rad, length_m, width_m, ux, uy) - inset_m).max(0.0);
     // the grasp at centre − reach·u is the rule's grasp (offset·u from it) of this point
     let shift = reach + drag_grasp_offset_m;

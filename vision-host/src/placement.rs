@@ -857,7 +857,7 @@ fn reachable(regions: &Regions, e: &Estimate, strategy: Strategy) -> bool {
                 e.size.length_m,
                 e.size.width_m,
                 niryo_one::regions::DRAG_EDGE_INSET_M,
-                niryo_one::regions::RegionParams::paper_default().drag_grasp_offset_m,
+                niryo_one::regions::DRAG_GRASP_OFFSET_M,
             );
             regions.in_accessible(x, y)
         })
