@@ -7,6 +7,7 @@
 pub mod assign;
 pub mod calibrate;
 pub mod calibration;
+pub mod clutter;
 pub mod dataset;
 pub mod detector;
 pub mod edge_link;

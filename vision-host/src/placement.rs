@@ -8,6 +8,7 @@
 //! tested on their own; [`run_task`] adds the robot and the camera.
 
 use crate::assign::{CostWeights, brute_force, cost_matrix, hungarian};
+use crate::clutter::{Clutter, ClutterParams, clutter_of};
 use crate::edge_link::{EdgeLink, LinkError};
 use crate::frames::capture;
 use crate::orientation::PillowFit;
@@ -230,6 +231,7 @@ fn placeable_within(regions: &Regions, x: f64, y: f64, margin_m: f64) -> bool {
 /// the paper). Among those that end clear, the one whose straight pull sweeps through the
 /// least of the other pillows (none, if there is such a target). (Seen on the twin: a pillow dragged onto one already placed
 /// knocked it off the bed; one dragged through another pushed that one off the near edge.)
+#[allow(clippy::too_many_arguments)]
 pub fn free_drag_target(
     mover: &Estimate,
     regions: &Regions,
@@ -238,6 +240,7 @@ pub fn free_drag_target(
     then_to: Option<&BedPose>,
     line_only: bool,
     bed: Option<&Bed>,
+    clutter: &[Clutter],
 ) -> Option<BedPose> {
     let first = drag_target(&mover.pose, regions, margin_m)?;
     let r0 = first.x_m.hypot(first.y_m);
@@ -292,9 +295,9 @@ pub fn free_drag_target(
     // dropping a dragged pillow on one placed); the first of equals
     let push = |p: &BedPose| {
         let after = then_to.map_or(0.0, |goal| {
-            sweep_overlap_m(&Estimate { pose: *p, ..*mover }, goal, estimates)
+            sweep_overlap_m(&Estimate { pose: *p, ..*mover }, goal, estimates, clutter)
         });
-        sweep_overlap_m(mover, p, estimates) + after
+        sweep_overlap_m(mover, p, estimates, clutter) + after
     };
     candidates
         .iter()
@@ -397,8 +400,8 @@ fn meets(at: &BedPose, mover: &Estimate, other: &Estimate, scale: f64, grow_m: f
 /// Whether sliding `mover` straight to `goal` (turning on the way) sweeps its footprint
 /// through another pillow's: that pillow would be pushed along (seen on the twin: a pillow
 /// pushed off its place to the bed's edge, out of view).
-fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> bool {
-    sweep_overlap_m(mover, goal, estimates) > 0.0
+fn path_crosses(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], clutter: &[Clutter]) -> bool {
+    sweep_overlap_m(mover, goal, estimates, clutter) > 0.0
 }
 
 /// The poses of `mover` sliding straight to `goal` (turning on the way), in steps of at most
@@ -425,7 +428,7 @@ fn sweep_poses(mover: &Estimate, goal: &BedPose) -> (Vec<BedPose>, f64) {
 
 /// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
 /// while sliding straight to `goal`: about how far that pillow would be pushed.
-fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> f64 {
+fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
     let (poses, step_m) = sweep_poses(mover, goal);
     let overlapping = poses
         .iter()
@@ -437,7 +440,52 @@ fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate]) -> 
                 .any(|other| meets(at, mover, other, 0.9, 0.0))
         })
         .count();
-    overlapping as f64 * step_m
+    overlapping as f64 * step_m + carried_push_m(mover, &poses, estimates, clutter)
+}
+
+/// How far the clutter that `mover` meets on its slide through `poses` (from
+/// [`sweep_poses`]) would push other pillows: each blob the footprint reaches is carried at its
+/// leading edge for the rest of the slide, and its straight path then counts, 1 cm at a time,
+/// where its centre lies inside another pillow's footprint. Seen on the twin: a drag carried
+/// toys 20 cm into a pillow on the pull's line and pushed it over the bed's near edge.
+fn carried_push_m(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
+    let Some(end) = poses.last() else { return 0.0 };
+    let reaches = |at: &BedPose, c: &Clutter, e: &Estimate, grow_m: f64| {
+        let (dx, dy) = (c.x_m - at.x_m, c.y_m - at.y_m);
+        let (s, co) = at.theta_rad.sin_cos();
+        let (along, across) = (co * dx + s * dy, -s * dx + co * dy);
+        along.abs() <= 0.5 * e.size.length_m + grow_m && across.abs() <= 0.5 * e.size.width_m + grow_m
+    };
+    clutter
+        .iter()
+        .map(|c| {
+            let Some(k) = poses.iter().position(|at| reaches(at, c, mover, c.radius_m)) else {
+                return 0.0;
+            };
+            let from = if k == 0 { &mover.pose } else { &poses[k - 1] };
+            let (dx, dy) = (end.x_m - from.x_m, end.y_m - from.y_m);
+            let steps = (dx.hypot(dy) / 0.01).ceil() as usize;
+            if steps == 0 {
+                return 0.0;
+            }
+            let step_m = dx.hypot(dy) / steps as f64;
+            (1..=steps)
+                .filter(|&j| {
+                    let t = j as f64 / steps as f64;
+                    let at = Clutter {
+                        x_m: c.x_m + t * dx,
+                        y_m: c.y_m + t * dy,
+                        ..*c
+                    };
+                    estimates
+                        .iter()
+                        .filter(|e| e.id != mover.id)
+                        .any(|e| reaches(&e.pose, &at, e, 0.0))
+                })
+                .count() as f64
+                * step_m
+        })
+        .sum()
 }
 
 /// How far `mover`'s footprint (grown by 1 cm) touches other pillows while sliding straight
@@ -473,6 +521,7 @@ pub fn detour(
     goal: &BedPose,
     estimates: &[Estimate],
     regions: &Regions,
+    clutter: &[Clutter],
 ) -> Option<BedPose> {
     let turn = pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad);
     let (mx, my) = (
@@ -499,7 +548,8 @@ pub fn detour(
             }
             let clear = angles.iter().map(|a| BedPose::new(x, y, *a)).find(|via| {
                 let at_via = Estimate { pose: *via, ..*mover };
-                !path_crosses(mover, via, estimates) && !path_crosses(&at_via, goal, estimates)
+                !path_crosses(mover, via, estimates, clutter)
+                    && !path_crosses(&at_via, goal, estimates, clutter)
             });
             if let Some(via) = clear {
                 best = Some((length, via));
@@ -531,6 +581,7 @@ pub fn turn_room_via(
     goal: &BedPose,
     estimates: &[Estimate],
     regions: &Regions,
+    clutter: &[Clutter],
 ) -> Option<BedPose> {
     let mut best: Option<(f64, BedPose)> = None;
     for i in -8i32..=8 {
@@ -548,7 +599,7 @@ pub fn turn_room_via(
                 continue;
             }
             let at_via = Estimate { pose: via, ..*mover };
-            if !sweep_touches(mover, &via, estimates) && !path_crosses(&at_via, goal, estimates) {
+            if !sweep_touches(mover, &via, estimates) && !path_crosses(&at_via, goal, estimates, clutter) {
                 best = Some((length, via));
             }
         }
@@ -603,10 +654,11 @@ pub fn decide(
     regions: &Regions,
     policy: &Policy,
     tried: &Tried,
+    clutter: &[Clutter],
 ) -> (Decision, Vec<Option<usize>>) {
     // where each goal's pillow is aimed: the same for every candidate and look-ahead step
     let aimed = spread_goals(goals, regions, policy);
-    let (ordered, goal_of) = match candidates(estimates, goals, &aimed, regions, policy, tried) {
+    let (ordered, goal_of) = match candidates(estimates, goals, &aimed, regions, policy, tried, clutter) {
         Candidates::Finished(goal_of) => return (Decision::Finished, goal_of),
         Candidates::Ordered(c, goal_of) => (c, goal_of),
     };
@@ -616,7 +668,7 @@ pub fn decide(
         let pool = if unblocked > 0 { unblocked } else { ordered.len() };
         let costs: Vec<f64> = ordered[..pool]
             .iter()
-            .map(|c| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c))
+            .map(|c| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c, clutter))
             .collect();
         // the least pushing plan; the greedy order among equals
         (0..pool).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
@@ -676,6 +728,7 @@ fn candidates(
     regions: &Regions,
     policy: &Policy,
     tried: &Tried,
+    clutter: &[Clutter],
 ) -> Candidates {
     let goal_of = assign_goals(estimates, goals, regions, policy.strategy);
     let placed = |i: usize| goal_of[i].is_some_and(|g| is_placed(&estimates[i], &goals[g], policy, tried));
@@ -692,13 +745,20 @@ fn candidates(
         .filter_map(|i| {
             let g = goal_of[i]?;
             let e = &estimates[i];
-            let mut action = action_for(e, &aimed[g], estimates, regions, policy, tried)?;
+            let mut action = action_for(e, &aimed[g], estimates, regions, policy, tried, clutter)?;
             let mut blocked = blocked(&goals[g], e, estimates, policy.strategy);
             if policy.strategy == Strategy::Default
                 && blocked
                 && !regions.in_placeable(e.pose.x_m, e.pose.y_m)
-                && let Some(drag) =
-                    action_for(e, &aimed[g], estimates, regions, policy, &drag_now(tried, e.id))
+                && let Some(drag) = action_for(
+                    e,
+                    &aimed[g],
+                    estimates,
+                    regions,
+                    policy,
+                    &drag_now(tried, e.id),
+                    clutter,
+                )
             {
                 // default: a pillow outside R_P whose goal is blocked is dragged into R_P now
                 // (a drag's target is not the goal) instead of waiting in R_A's outer band (seen
@@ -715,7 +775,8 @@ fn candidates(
                 // edge; moved first, the neighbour would have made room)
                 blocked = !ends_clear(e, &d.target, estimates);
             }
-            let crosses = policy.strategy == Strategy::Default && action_push_m(e, &action, estimates) > 0.0;
+            let crosses =
+                policy.strategy == Strategy::Default && action_push_m(e, &action, estimates, clutter) > 0.0;
             Some((
                 Candidate {
                     index: i,
@@ -793,6 +854,7 @@ const CONTACT_WEIGHT: f64 = 0.2;
 /// ([`sweep_overlap_m`], plus [`CONTACT_WEIGHT`] of [`sweep_contact_m`]): `first`, then each later step the greedy first candidate on the
 /// estimates with every action ending where it aims, until the task would finish (at most two
 /// steps per pillow).
+#[allow(clippy::too_many_arguments)]
 fn plan_push_m(
     estimates: &[Estimate],
     goals: &[BedPose],
@@ -801,16 +863,17 @@ fn plan_push_m(
     policy: &Policy,
     tried: &Tried,
     first: &Candidate,
+    clutter: &[Clutter],
 ) -> f64 {
     let mut sim = estimates.to_vec();
     let mut push = 0.0;
     let mut step = Some((first.index, first.action.clone()));
     for _ in 0..2 * estimates.len() + 1 {
         let Some((i, action)) = step.take() else { break };
-        push += action_push_m(&sim[i], &action, &sim)
+        push += action_push_m(&sim[i], &action, &sim, clutter)
             + CONTACT_WEIGHT * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         sim[i].pose = target_of(&action);
-        step = match candidates(&sim, goals, aimed, regions, policy, tried) {
+        step = match candidates(&sim, goals, aimed, regions, policy, tried, clutter) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
             Candidates::Finished(_) => None,
         };
@@ -820,8 +883,8 @@ fn plan_push_m(
 
 /// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
 /// Move's via if it has one.
-fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate]) -> f64 {
-    action_sweep(mover, action, |m, to| sweep_overlap_m(m, to, estimates))
+fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
+    action_sweep(mover, action, |m, to| sweep_overlap_m(m, to, estimates, clutter))
 }
 
 /// `sweep` (of a pillow sliding straight to a pose) over the legs of `action`: a Move's via
@@ -873,6 +936,7 @@ fn action_for(
     regions: &Regions,
     policy: &Policy,
     tried: &Tried,
+    clutter: &[Clutter],
 ) -> Option<Action> {
     let pillow = PillowRef {
         id: e.id,
@@ -885,16 +949,18 @@ fn action_for(
         let room = (policy.strategy == Strategy::Default
             && tried.no_progress.contains(&e.id)
             && !tried.straight.contains(&e.id))
-        .then(|| turn_room_via(e, goal, estimates, regions))
+        .then(|| turn_room_via(e, goal, estimates, regions, clutter))
         .flatten();
         if tried.straight.contains(&e.id) {
             m.via = None;
         } else if room.is_some() {
             m.via = room;
-        } else if policy.strategy == Strategy::Default && m.via.is_none() && path_crosses(e, goal, estimates)
+        } else if policy.strategy == Strategy::Default
+            && m.via.is_none()
+            && path_crosses(e, goal, estimates, clutter)
         {
             // default: a slide that would push another pillow goes round it where it can
-            m.via = detour(e, goal, estimates, regions);
+            m.via = detour(e, goal, estimates, regions, clutter);
         }
         return Some(Action::PillowMove(m));
     }
@@ -928,6 +994,7 @@ fn action_for(
                 Some(goal),
                 line_only,
                 policy.bed.as_ref(),
+                clutter,
             )
         })
         .flatten()
@@ -1260,7 +1327,23 @@ pub async fn run_task(
                 tried.no_progress.push(id);
             }
         }
-        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried);
+        // default: what else lies raised on the bed, for the pushes a slide carries along
+        let clutter = if task.strategy == Strategy::Default {
+            clutter_of(&perceived.overhead, &estimates, &ClutterParams::default())
+        } else {
+            Vec::new()
+        };
+        for c in &clutter {
+            tracing::debug!(
+                iteration,
+                x_m = c.x_m,
+                y_m = c.y_m,
+                radius_m = c.radius_m,
+                height_m = c.height_m,
+                "clutter"
+            );
+        }
+        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
         if matches!(decision, Decision::Finished | Decision::Stuck)
             && estimates.len() < most_seen
             && relooks < 2
@@ -1559,7 +1642,7 @@ mod tests {
         goals: &[BedPose],
         s: Strategy,
     ) -> (Decision, Vec<Option<usize>>) {
-        decide(e, goals, &regions(), &policy(s), &Tried::default())
+        decide(e, goals, &regions(), &policy(s), &Tried::default(), &[])
     }
 
     #[test]
@@ -1568,8 +1651,8 @@ mod tests {
         let half_turn = std::f64::consts::FRAC_PI_2;
         let estimates = [est(0, 0.30, 0.25, 0.0), est(1, 0.30, 0.0, half_turn)];
         let goals = [BedPose::new(0.30, -0.25, 0.0), BedPose::new(0.20, 0.0, half_turn)];
-        assert!(path_crosses(&estimates[0], &goals[0], &estimates));
-        assert!(!path_crosses(&estimates[1], &goals[1], &estimates));
+        assert!(path_crosses(&estimates[0], &goals[0], &estimates, &[]));
+        assert!(!path_crosses(&estimates[1], &goals[1], &estimates, &[]));
         let r = regions();
         let (_, goal_of) = decide(
             &estimates,
@@ -1577,13 +1660,14 @@ mod tests {
             &r,
             &policy(Strategy::Default),
             &Tried::default(),
+            &[],
         );
         assert_eq!(
             goal_of,
             vec![Some(0), Some(1)],
             "the assignment this case is about"
         );
-        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &Tried::default()).0 {
+        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &Tried::default(), &[]).0 {
             Decision::Act { pillow, goal, .. } => (pillow, goal),
             other => panic!("{other:?}"),
         };
@@ -1596,13 +1680,22 @@ mod tests {
     fn a_drag_stops_short_of_another_pillow() {
         let r = regions();
         let mover = est(0, 0.50, 0.0, 0.0);
-        let alone =
-            free_drag_target(&mover, &r, 0.04, std::slice::from_ref(&mover), None, false, None).unwrap();
+        let alone = free_drag_target(
+            &mover,
+            &r,
+            0.04,
+            std::slice::from_ref(&mover),
+            None,
+            false,
+            None,
+            &[],
+        )
+        .unwrap();
         assert_eq!(Some(alone), drag_target(&mover.pose, &r, 0.04));
         // a pillow lying where the drag would end: the target moves clear of it, still in R_P
         let placed = est(1, alone.x_m, 0.0, 0.0);
         let both = [mover, placed];
-        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[]).unwrap();
         assert!(
             t.distance_m(&alone) > 0.15 && r.in_placeable(t.x_m, t.y_m),
             "{t:?}"
@@ -1613,7 +1706,7 @@ mod tests {
             .map(|k| est(2 + k, 0.16 + 0.05 * k as f64, 0.0, 0.0))
             .chain([mover])
             .collect();
-        let beside = free_drag_target(&mover, &r, 0.04, &wall, None, false, None).unwrap();
+        let beside = free_drag_target(&mover, &r, 0.04, &wall, None, false, None, &[]).unwrap();
         assert!(
             beside.y_m.abs() >= 0.15 && beside.distance_m(&alone) <= 0.20 + 1e-9,
             "{beside:?}"
@@ -1630,9 +1723,9 @@ mod tests {
             .map(|(n, (k, y))| est(10 + n as u32, 0.16 + 0.05 * k as f64, y, 0.0))
             .chain([mover])
             .collect();
-        let least = free_drag_target(&mover, &r, 0.04, &boxed, None, false, None).unwrap();
+        let least = free_drag_target(&mover, &r, 0.04, &boxed, None, false, None, &[]).unwrap();
         let radial = drag_target(&mover.pose, &r, 0.04).unwrap();
-        let push = |t: &BedPose| sweep_overlap_m(&mover, t, &boxed);
+        let push = |t: &BedPose| sweep_overlap_m(&mover, t, &boxed, &[]);
         assert!(push(&least) <= push(&radial), "{least:?} {radial:?}");
     }
 
@@ -1644,11 +1737,14 @@ mod tests {
         let other = est(1, 0.22, -0.02, q);
         let both = [mover, other];
         let goal = BedPose::new(0.36, -0.22, q);
-        assert!(path_crosses(&mover, &goal, &both), "the straight slide pushes it");
-        let via = detour(&mover, &goal, &both, &r).expect("a way round");
+        assert!(
+            path_crosses(&mover, &goal, &both, &[]),
+            "the straight slide pushes it"
+        );
+        let via = detour(&mover, &goal, &both, &r, &[]).expect("a way round");
         let at_via = Estimate { pose: via, ..mover };
         assert!(
-            !path_crosses(&mover, &via, &both) && !path_crosses(&at_via, &goal, &both),
+            !path_crosses(&mover, &via, &both, &[]) && !path_crosses(&at_via, &goal, &both, &[]),
             "{via:?}"
         );
         assert!(r.in_placeable(via.x_m, via.y_m), "{via:?}");
@@ -1657,8 +1753,17 @@ mod tests {
         let goals = [goal, other.pose];
         let aimed = spread_goals(&goals, &r, &policy(Strategy::Default))[0];
         assert!(aimed.distance_m(&goal) > 0.01);
-        let via = detour(&mover, &aimed, &both, &r).expect("a way round");
-        match decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default()).0 {
+        let via = detour(&mover, &aimed, &both, &r, &[]).expect("a way round");
+        match decide(
+            &both,
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &Tried::default(),
+            &[],
+        )
+        .0
+        {
             Decision::Act {
                 pillow: 0,
                 action: Action::PillowMove(m),
@@ -1667,7 +1772,15 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // the paper's Move goes straight
-        let paper = decide(&both, &goals, &r, &policy(Strategy::Paper), &Tried::default()).0;
+        let paper = decide(
+            &both,
+            &goals,
+            &r,
+            &policy(Strategy::Paper),
+            &Tried::default(),
+            &[],
+        )
+        .0;
         assert_eq!(via_of(&paper), None);
     }
 
@@ -1680,7 +1793,7 @@ mod tests {
             drag_first: vec![0],
             ..Tried::default()
         };
-        match decide(&e, &goals, &r, &policy(Strategy::Default), &tried).0 {
+        match decide(&e, &goals, &r, &policy(Strategy::Default), &tried, &[]).0 {
             Decision::Act {
                 action: Action::PillowDrag(d),
                 ..
@@ -1698,7 +1811,7 @@ mod tests {
         }
         // a fine move (through its overshoot via) the arm refused: straight to the goal next
         let near = [est(0, 0.25, -0.09, 17f64.to_radians())];
-        let via = |tried: &Tried| match decide(&near, &goals, &r, &policy(Strategy::Default), tried).0 {
+        let via = |tried: &Tried| match decide(&near, &goals, &r, &policy(Strategy::Default), tried, &[]).0 {
             Decision::Act {
                 action: Action::PillowMove(m),
                 ..
@@ -1722,11 +1835,11 @@ mod tests {
         let both = [mover, between];
         let straight = drag_target(&mover.pose, &r, 0.04).unwrap();
         assert!(
-            path_crosses(&mover, &straight, &both),
+            path_crosses(&mover, &straight, &both, &[]),
             "the paper's pull pushes it along"
         );
-        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
-        assert!(!path_crosses(&mover, &t, &both), "{t:?}");
+        let t = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[]).unwrap();
+        assert!(!path_crosses(&mover, &t, &both, &[]), "{t:?}");
         assert!(r.in_placeable(t.x_m, t.y_m), "{t:?}");
         assert!(
             !crate::serve::footprints_overlap(&t, &between.pose, (0.20, 0.13)),
@@ -1736,22 +1849,66 @@ mod tests {
         // far less than the long pulls that also end clear
         let close = est(1, 0.30, 0.0, 0.0);
         let crowded = [mover, close];
-        let least = free_drag_target(&mover, &r, 0.04, &crowded, None, false, None).unwrap();
-        let pushed = sweep_overlap_m(&mover, &least, &crowded);
+        let least = free_drag_target(&mover, &r, 0.04, &crowded, None, false, None, &[]).unwrap();
+        let pushed = sweep_overlap_m(&mover, &least, &crowded, &[]);
         assert!(pushed > 0.0 && pushed <= 0.06, "{least:?} pushes {pushed} m");
         let long = BedPose::new(0.22, 0.17, 0.0);
-        assert!(sweep_overlap_m(&mover, &long, &crowded) > pushed + 0.02);
+        assert!(sweep_overlap_m(&mover, &long, &crowded, &[]) > pushed + 0.02);
         // and the decision drags it there
         let goals = [BedPose::new(0.25, 0.20, 0.0), BedPose::new(0.24, 0.0, 0.0)];
-        let (d, _) = decide(&both, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        let (d, _) = decide(
+            &both,
+            &goals,
+            &r,
+            &policy(Strategy::Default),
+            &Tried::default(),
+            &[],
+        );
         match d {
             Decision::Act {
                 pillow: 0,
                 action: Action::PillowDrag(drag),
                 ..
-            } => assert!(!path_crosses(&mover, &drag.target, &both), "{drag:?}"),
+            } => assert!(!path_crosses(&mover, &drag.target, &both, &[]), "{drag:?}"),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_drag_that_would_carry_a_toy_into_a_pillow_is_aimed_where_it_carries_none() {
+        let r = regions();
+        let q = std::f64::consts::FRAC_PI_2;
+        // a pillow beyond R_P with its long side to the robot, a 6 cm toy against its near
+        // side, and a pillow on the line to the base that the drag itself ends 2.5 cm short of
+        let mover = est(0, 0.52, 0.0, q);
+        let near = est(1, 0.225, 0.0, q);
+        let both = [mover, near];
+        let to = BedPose::new(0.38, 0.0, q);
+        let toy = Clutter {
+            x_m: 0.425,
+            y_m: 0.0,
+            radius_m: 0.03,
+            height_m: 0.03,
+        };
+        assert!(ends_clear(&mover, &to, &both));
+        assert_eq!(sweep_overlap_m(&mover, &to, &both, &[]), 0.0);
+        // carried 14 cm at the mover's near side, its centre ends inside the other's footprint
+        let carried = sweep_overlap_m(&mover, &to, &both, &[toy]);
+        assert!(carried > 0.0 && carried < 0.02, "{carried}");
+        // a toy beside the pull is not met; nor is one behind the pillow
+        let beside = Clutter { y_m: 0.15, ..toy };
+        let behind = Clutter { x_m: 0.63, ..toy };
+        assert_eq!(sweep_overlap_m(&mover, &to, &both, &[beside, behind]), 0.0);
+        // the drag's target: the line's without the toy; with it, one where the toy ends
+        // clear of the other pillow and the pillow ends clear too
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[]).unwrap();
+        assert!(sweep_overlap_m(&mover, &plain, &both, &[toy]) > 0.0, "{plain:?}");
+        let aimed = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[toy]).unwrap();
+        assert_eq!(sweep_overlap_m(&mover, &aimed, &both, &[toy]), 0.0, "{aimed:?}");
+        assert!(
+            ends_clear(&mover, &aimed, &both) && r.in_placeable(aimed.x_m, aimed.y_m),
+            "{aimed:?}"
+        );
     }
 
     #[test]
@@ -1831,7 +1988,7 @@ mod tests {
             &tol
         ));
         assert!(!no_progress(&mover.pose, &goal, &goal, &tol));
-        let via = turn_room_via(&mover, &goal, &both, &r).expect("room below it");
+        let via = turn_room_via(&mover, &goal, &both, &r, &[]).expect("room below it");
         assert!(via.y_m < -0.02, "away from the neighbour: {via:?}");
         assert!(!sweep_touches(&mover, &via, &both), "{via:?}");
         assert_eq!(via.theta_rad, goal.theta_rad);
@@ -1839,9 +1996,9 @@ mod tests {
         let goals = [goal, neighbour.pose];
         let p = policy(Strategy::Default);
         let mut tried = Tried::default();
-        let plain = decide(&both, &goals, &r, &p, &tried).0;
+        let plain = decide(&both, &goals, &r, &p, &tried, &[]).0;
         tried.no_progress.push(0);
-        match decide(&both, &goals, &r, &p, &tried).0 {
+        match decide(&both, &goals, &r, &p, &tried, &[]).0 {
             Decision::Act {
                 pillow: 0,
                 action: Action::PillowMove(m),
@@ -1851,7 +2008,7 @@ mod tests {
         }
         // the paper's strategy does not
         assert_eq!(
-            via_of(&decide(&both, &goals, &r, &policy(Strategy::Paper), &tried).0),
+            via_of(&decide(&both, &goals, &r, &policy(Strategy::Paper), &tried, &[]).0),
             None
         );
     }
@@ -1868,9 +2025,9 @@ mod tests {
             est(1, 0.31, 0.0, 90f64.to_radians()),
             est(2, 0.29, 0.0, 90f64.to_radians()),
         ];
-        let free = free_drag_target(&mover, &r, 0.04, &all, None, false, None).unwrap();
+        let free = free_drag_target(&mover, &r, 0.04, &all, None, false, None, &[]).unwrap();
         assert!(!footprint_on_bed(&bed, &free, &mover.size, 0.01), "{free:?}");
-        let kept = free_drag_target(&mover, &r, 0.04, &all, None, false, Some(&bed)).unwrap();
+        let kept = free_drag_target(&mover, &r, 0.04, &all, None, false, Some(&bed), &[]).unwrap();
         assert!(footprint_on_bed(&bed, &kept, &mover.size, 0.01), "{kept:?}");
         assert!(r.in_placeable(kept.x_m, kept.y_m));
         // and the decision passes the bed on
@@ -1884,7 +2041,7 @@ mod tests {
             ..policy(Strategy::Default)
         };
         for goal in &goals {
-            match action_for(&mover, goal, &all, &r, &p, &Tried::default()) {
+            match action_for(&mover, goal, &all, &r, &p, &Tried::default(), &[]) {
                 Some(Action::PillowDrag(d)) => {
                     assert!(footprint_on_bed(&bed, &d.target, &mover.size, 0.01), "{d:?}")
                 }
@@ -1916,14 +2073,14 @@ mod tests {
         // the Move of a pillow in R_P goes to the aimed point, not the goal
         let mover = est(0, 0.26, 0.20, 0.0);
         let far = est(1, 0.30, -0.26, 0.0);
-        match decide(&[mover, far], &goals[..1], &r, &p, &Tried::default()).0 {
+        match decide(&[mover, far], &goals[..1], &r, &p, &Tried::default(), &[]).0 {
             Decision::Act {
                 action: Action::PillowMove(m),
                 ..
             } => assert_eq!(m.target, goals[0], "a lone goal is aimed at itself"),
             other => panic!("{other:?}"),
         }
-        match decide(&[mover, far], &goals[..2], &r, &p, &Tried::default()).0 {
+        match decide(&[mover, far], &goals[..2], &r, &p, &Tried::default(), &[]).0 {
             Decision::Act {
                 action: Action::PillowMove(m),
                 goal,
@@ -1963,6 +2120,7 @@ mod tests {
             &r,
             &policy(Strategy::Paper),
             &Tried::default(),
+            &[],
         );
         match d {
             Decision::Act {
@@ -1980,6 +2138,7 @@ mod tests {
             &r,
             &policy(Strategy::Default),
             &Tried::default(),
+            &[],
         );
         match d {
             Decision::Act {
@@ -1997,6 +2156,7 @@ mod tests {
             &r,
             &policy(Strategy::Default),
             &Tried::default(),
+            &[],
         );
         assert_eq!(d, Decision::Stuck);
     }
@@ -2042,6 +2202,7 @@ mod tests {
                 given_up: vec![1],
                 ..Tried::default()
             },
+            &[],
         );
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
     }
@@ -2085,7 +2246,7 @@ mod tests {
         let goals = [BedPose::new(0.30, 0.15, 0.0)];
         let r = regions();
         let e = [est(0, 0.45, 0.0, 0.0)];
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -2103,6 +2264,7 @@ mod tests {
                 no_offset: vec![0],
                 ..Tried::default()
             },
+            &[],
         );
         assert!(
             matches!(
@@ -2114,7 +2276,7 @@ mod tests {
             ),
             "{d:?}"
         );
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
         assert!(
             matches!(
                 d,
@@ -2136,7 +2298,7 @@ mod tests {
         let e = [est(0, 0.20, 0.0, 0.0), est(1, 0.35, 0.22, half_turn)];
         let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.35, -0.22, half_turn)];
         let r = regions();
-        let (d, goal_of) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        let (d, goal_of) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
         assert_eq!(
             goal_of,
             vec![Some(0), Some(1)],
@@ -2150,16 +2312,17 @@ mod tests {
             &r,
             &policy(Strategy::Default),
             &Tried::default(),
+            &[],
         ) else {
             panic!("not finished")
         };
         assert_eq!(greedy[0].index, 0, "without looking ahead B would go first");
         let at_goal = [est(0, 0.30, 0.0, 0.0), e[1]];
-        assert!(path_crosses(&at_goal[1], &goals[1], &at_goal));
-        assert_eq!(detour(&at_goal[1], &goals[1], &at_goal, &r), None);
+        assert!(path_crosses(&at_goal[1], &goals[1], &at_goal, &[]));
+        assert_eq!(detour(&at_goal[1], &goals[1], &at_goal, &r, &[]), None);
         assert_eq!(acts_on(&d), Some((1, 1)), "{d:?}");
         // the paper's process does not look ahead
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
     }
 
@@ -2169,7 +2332,7 @@ mod tests {
         // 14° off: within ε (15°), outside 0.85 ε
         let e = [est(0, 0.30, 0.0, 14f64.to_radians())];
         let r = regions();
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default());
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -2181,13 +2344,13 @@ mod tests {
             refined: vec![0],
             ..Tried::default()
         };
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &refined);
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &refined, &[]);
         assert_eq!(d, Decision::Finished);
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default());
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
         assert_eq!(d, Decision::Finished);
         // outside ε it is never accepted
         let off = [est(0, 0.30, 0.0, 16f64.to_radians())];
-        let (d, _) = decide(&off, &goals, &r, &policy(Strategy::Default), &refined);
+        let (d, _) = decide(&off, &goals, &r, &policy(Strategy::Default), &refined, &[]);
         assert!(matches!(d, Decision::Act { .. }), "{d:?}");
     }
 
@@ -2200,13 +2363,13 @@ mod tests {
         let placed = est(1, 0.37, -0.12, 0.0);
         let both = [mover, placed];
         let goal = BedPose::new(0.20, -0.22, half_turn);
-        let after = |t: BedPose| sweep_overlap_m(&Estimate { pose: t, ..mover }, &goal, &both);
-        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false, None).unwrap();
-        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal), false, None).unwrap();
+        let after = |t: BedPose| sweep_overlap_m(&Estimate { pose: t, ..mover }, &goal, &both, &[]);
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[]).unwrap();
+        let chosen = free_drag_target(&mover, &r, 0.04, &both, Some(&goal), false, None, &[]).unwrap();
         assert!(after(plain) > 0.0, "the case: {plain:?}");
         assert_eq!(after(chosen), 0.0, "{chosen:?}");
         assert_eq!(
-            sweep_overlap_m(&mover, &chosen, &both),
+            sweep_overlap_m(&mover, &chosen, &both, &[]),
             0.0,
             "the pull itself is clear"
         );
@@ -2221,7 +2384,7 @@ mod tests {
         for (s, want_blocked) in [(Strategy::Default, false), (Strategy::Paper, true)] {
             let aimed = spread_goals(&goals, &r, &policy(s));
             let Candidates::Ordered(c, goal_of) =
-                candidates(&e, &goals, &aimed, &r, &policy(s), &Tried::default())
+                candidates(&e, &goals, &aimed, &r, &policy(s), &Tried::default(), &[])
             else {
                 panic!("finished")
             };
@@ -2246,7 +2409,8 @@ mod tests {
         for (s, want_blocked) in [(Strategy::Default, true), (Strategy::Paper, false)] {
             let p = policy(s);
             let aimed = spread_goals(&goals, &r, &p);
-            let Candidates::Ordered(c, _) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default()) else {
+            let Candidates::Ordered(c, _) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default(), &[])
+            else {
                 panic!("finished")
             };
             let m = c.iter().find(|c| c.index == 0).expect("M is a candidate");
@@ -2270,6 +2434,7 @@ mod tests {
                 &r,
                 &policy(s),
                 &Tried::default(),
+                &[],
             )
             .0
         };
