@@ -1065,6 +1065,15 @@ fn target_of(a: &Action) -> BedPose {
 pub const NOMINAL_LENGTH_M: f64 = 0.20;
 pub const NOMINAL_WIDTH_M: f64 = 0.13;
 
+/// Whether to take another frame before acting on this one, which shows `in_view` pillows:
+/// fewer than at the last decision (`last_seen`), or, when this one would end the task
+/// (`ends`), fewer than ever (`most_seen`): one may have been missed in this frame (seen on the
+/// twin: a pillow missed in one frame left its goal free, and another pillow was slid onto
+/// it). At most twice in a row (`relooks` so far).
+fn look_again(in_view: usize, last_seen: usize, most_seen: usize, ends: bool, relooks: u32) -> bool {
+    (in_view < last_seen || (ends && in_view < most_seen)) && relooks < 2
+}
+
 /// Estimates from a perceived frame (failed orientation estimates are left out).
 pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
     let fits: Vec<(BedPose, PillowSize, f32)> = p
@@ -1073,28 +1082,40 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
         .filter_map(|s| {
             let f: &PillowFit = s.fit.as_ref().ok()?;
             let pose = BedPose::new(f.x_m, f.y_m, f.theta_rad);
-            let ok = |v: f64, lo: f64, hi: f64| v.is_finite() && (lo..=hi).contains(&v);
-            let size = PillowSize {
-                length_m: if ok(f.length_m, 0.05, 1.0) {
-                    f.length_m
-                } else {
-                    NOMINAL_LENGTH_M
-                },
-                width_m: if ok(f.width_m, 0.03, 1.0) {
-                    f.width_m
-                } else {
-                    NOMINAL_WIDTH_M
-                },
-                height_m: if ok(f.height_m, 0.02, 0.3) {
-                    f.height_m
-                } else {
-                    default_height_m
-                },
-            };
+            let size = fit_size(f, default_height_m)?;
             pose.is_finite().then_some((pose, size, s.detection.confidence))
         })
         .collect();
     distinct(fits)
+}
+
+/// The size of a pillow fit, each measure out of its range taken as the nominal one; `None`
+/// for a fit of a toy's size ([`MAX_TOY_M`]), also where its length is too short to measure
+/// (below 5 cm) and would be taken as the nominal length (seen on the twin: a 3.3 cm wide fit
+/// given the nominal 20 cm length, beyond R_A, was reported unreachable and failed the task).
+fn fit_size(f: &PillowFit, default_height_m: f64) -> Option<PillowSize> {
+    if f.length_m.is_finite() && f.width_m.is_finite() && f.length_m < MAX_TOY_M.0 && f.width_m < MAX_TOY_M.1
+    {
+        return None;
+    }
+    let ok = |v: f64, lo: f64, hi: f64| v.is_finite() && (lo..=hi).contains(&v);
+    Some(PillowSize {
+        length_m: if ok(f.length_m, 0.05, 1.0) {
+            f.length_m
+        } else {
+            NOMINAL_LENGTH_M
+        },
+        width_m: if ok(f.width_m, 0.03, 1.0) {
+            f.width_m
+        } else {
+            NOMINAL_WIDTH_M
+        },
+        height_m: if ok(f.height_m, 0.02, 0.3) {
+            f.height_m
+        } else {
+            default_height_m
+        },
+    })
 }
 
 /// The largest fit (length × width) of something that is not a pillow: the twin's toys are at
@@ -1195,6 +1216,8 @@ pub async fn run_task(
     let (mut actions, mut iteration) = (0u32, 0u32);
     // the most pillows seen at once: fewer later means one was missed, so look again first
     let (mut most_seen, mut relooks) = (0usize, 0u32);
+    // the pillows seen at the last decision
+    let mut last_seen = 0usize;
     let mut seen_ids: Vec<u32> = Vec::new();
     // the last command the edge rejected or failed, for the task's end message
     let mut last_problem: Option<String> = None;
@@ -1344,18 +1367,18 @@ pub async fn run_task(
             );
         }
         let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
-        if matches!(decision, Decision::Finished | Decision::Stuck)
-            && estimates.len() < most_seen
-            && relooks < 2
-        {
+        let ends = matches!(decision, Decision::Finished | Decision::Stuck);
+        if look_again(estimates.len(), last_seen, most_seen, ends, relooks) {
             relooks += 1;
             tracing::info!(
-                "{} pillows in view, {most_seen} before: looking again ({relooks}/2)",
-                estimates.len()
+                "{} pillows in view, {} before: looking again ({relooks}/2)",
+                estimates.len(),
+                last_seen.max(most_seen)
             );
             continue;
         }
         relooks = 0;
+        last_seen = estimates.len();
         most_seen = most_seen.max(estimates.len());
         for (e, g) in estimates.iter().zip(&goal_of) {
             if let Some(p) = per.get_mut(&e.id) {
@@ -1963,6 +1986,51 @@ mod tests {
         ]);
         assert_eq!(kept.len(), 1);
         assert_eq!(kept[0].1, size);
+    }
+
+    #[test]
+    fn a_pillow_missing_from_one_frame_is_looked_for_again_before_acting() {
+        // four at the last decision, three now: look again, twice at most
+        assert!(look_again(3, 4, 4, false, 0));
+        assert!(look_again(3, 4, 4, false, 1));
+        assert!(!look_again(3, 4, 4, false, 2));
+        // three at the last decision (one lost earlier): act on the three
+        assert!(!look_again(3, 3, 4, false, 0));
+        // but not end the task without looking again
+        assert!(look_again(3, 3, 4, true, 0));
+        assert!(!look_again(4, 4, 4, true, 0));
+        // more than before: act
+        assert!(!look_again(5, 4, 4, false, 0));
+    }
+
+    #[test]
+    fn a_fit_too_short_to_measure_and_narrow_is_no_pillow() {
+        let fit = |l: f64, w: f64| PillowFit {
+            x_m: 0.5,
+            y_m: -0.3,
+            theta_rad: 1.0,
+            length_m: l,
+            width_m: w,
+            height_m: 0.03,
+            support_px: 300,
+        };
+        // seen on the twin (four-pillow seed 44): 3.3 cm wide, its length below the 5 cm a
+        // length is measured from
+        assert_eq!(fit_size(&fit(0.04, 0.033), 0.065), None);
+        assert_eq!(fit_size(&fit(0.06, 0.033), 0.065), None);
+        // a pillow with its length unmeasured (not finite) keeps the nominal one
+        let unmeasured = fit_size(&fit(f64::NAN, 0.12), 0.065).unwrap();
+        assert_eq!(unmeasured.length_m, NOMINAL_LENGTH_M);
+        assert_eq!(unmeasured.width_m, 0.12);
+        // a narrow but long fit (a pillow partly under a fold) is a pillow
+        assert_eq!(fit_size(&fit(0.20, 0.06), 0.065).unwrap().length_m, 0.20);
+        // a pillow's measures are kept; a height out of range takes the default
+        assert_eq!(fit_size(&fit(0.20, 0.13), 0.065).unwrap().height_m, 0.03);
+        let flat = PillowFit {
+            height_m: 0.005,
+            ..fit(0.20, 0.13)
+        };
+        assert_eq!(fit_size(&flat, 0.065).unwrap().height_m, 0.065);
     }
 
     #[test]
