@@ -429,26 +429,46 @@ fn sweep_poses(mover: &Estimate, goal: &BedPose) -> (Vec<BedPose>, f64) {
 /// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
 /// while sliding straight to `goal`: about how far that pillow would be pushed.
 fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
+    weighted_overlap_m(mover, goal, estimates, clutter, &|_| 1.0)
+}
+
+/// [`sweep_overlap_m`] with each step (of the slide, or of a carried blob's path) counted at
+/// the largest `weight` among the pillows it pushes.
+fn weighted_overlap_m(
+    mover: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    clutter: &[Clutter],
+    weight: &dyn Fn(&Estimate) -> f64,
+) -> f64 {
     let (poses, step_m) = sweep_poses(mover, goal);
-    let overlapping = poses
+    let overlapping: f64 = poses
         .iter()
-        .filter(|at| {
+        .map(|at| {
             // a little smaller than the pillows: touching is not crossing
             estimates
                 .iter()
-                .filter(|e| e.id != mover.id)
-                .any(|other| meets(at, mover, other, 0.9, 0.0))
+                .filter(|e| e.id != mover.id && meets(at, mover, e, 0.9, 0.0))
+                .map(weight)
+                .fold(0.0, f64::max)
         })
-        .count();
-    overlapping as f64 * step_m + carried_push_m(mover, &poses, estimates, clutter)
+        .sum();
+    overlapping * step_m + carried_push_m(mover, &poses, estimates, clutter, weight)
 }
 
 /// How far the clutter that `mover` meets on its slide through `poses` (from
 /// [`sweep_poses`]) would push other pillows: each blob the footprint reaches is carried at its
 /// leading edge for the rest of the slide, and its straight path then counts, 1 cm at a time,
-/// where its centre lies inside another pillow's footprint. Seen on the twin: a drag carried
-/// toys 20 cm into a pillow on the pull's line and pushed it over the bed's near edge.
-fn carried_push_m(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
+/// where its centre lies inside another pillow's footprint (at the largest `weight` of those).
+/// Seen on the twin: a drag carried toys 20 cm into a pillow on the pull's line and pushed it
+/// over the bed's near edge.
+fn carried_push_m(
+    mover: &Estimate,
+    poses: &[BedPose],
+    estimates: &[Estimate],
+    clutter: &[Clutter],
+    weight: &dyn Fn(&Estimate) -> f64,
+) -> f64 {
     let Some(end) = poses.last() else { return 0.0 };
     let reaches = |at: &BedPose, c: &Clutter, e: &Estimate, grow_m: f64| {
         let (dx, dy) = (c.x_m - at.x_m, c.y_m - at.y_m);
@@ -470,7 +490,7 @@ fn carried_push_m(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate], c
             }
             let step_m = dx.hypot(dy) / steps as f64;
             (1..=steps)
-                .filter(|&j| {
+                .map(|j| {
                     let t = j as f64 / steps as f64;
                     let at = Clutter {
                         x_m: c.x_m + t * dx,
@@ -479,10 +499,11 @@ fn carried_push_m(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate], c
                     };
                     estimates
                         .iter()
-                        .filter(|e| e.id != mover.id)
-                        .any(|e| reaches(&e.pose, &at, e, 0.0))
+                        .filter(|e| e.id != mover.id && reaches(&e.pose, &at, e, 0.0))
+                        .map(weight)
+                        .fold(0.0, f64::max)
                 })
-                .count() as f64
+                .sum::<f64>()
                 * step_m
         })
         .sum()
@@ -851,7 +872,8 @@ fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<Be
 const CONTACT_WEIGHT: f64 = 0.2;
 
 /// How far a plan starting with `first` slides pillows through others, summed over its steps
-/// ([`sweep_overlap_m`], plus [`CONTACT_WEIGHT`] of [`sweep_contact_m`]): `first`, then each later step the greedy first candidate on the
+/// ([`weighted_overlap_m`], a push on a pillow outside R_P three times, plus [`CONTACT_WEIGHT`]
+/// of [`sweep_contact_m`]): `first`, then each later step the greedy first candidate on the
 /// estimates with every action ending where it aims, until the task would finish (at most two
 /// steps per pillow).
 #[allow(clippy::too_many_arguments)]
@@ -870,8 +892,21 @@ fn plan_push_m(
     let mut step = Some((first.index, first.action.clone()));
     for _ in 0..2 * estimates.len() + 1 {
         let Some((i, action)) = step.take() else { break };
-        push += action_push_m(&sim[i], &action, &sim, clutter)
-            + CONTACT_WEIGHT * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
+        // a push on a pillow outside R_P counts three times, as its touch does: a nudge
+        // there can take it out of R_A (seen on the twin: two pillows each on the other's goal,
+        // both waiting; the one in R_P was slid to its goal first, through the other, which
+        // went out of R_A)
+        let outside = |e: &Estimate| {
+            if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+                1.0
+            } else {
+                3.0
+            }
+        };
+        push += action_sweep(&sim[i], &action, |m, to| {
+            weighted_overlap_m(m, to, &sim, clutter, &outside)
+        }) + CONTACT_WEIGHT
+            * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         sim[i].pose = target_of(&action);
         step = match candidates(&sim, goals, aimed, regions, policy, tried, clutter) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
@@ -1932,6 +1967,46 @@ mod tests {
             ends_clear(&mover, &aimed, &both) && r.in_placeable(aimed.x_m, aimed.y_m),
             "{aimed:?}"
         );
+    }
+
+    #[test]
+    fn of_two_pillows_each_on_the_others_goal_the_one_outside_rp_is_not_pushed_out() {
+        // seen on the twin (four-pillow seed 183): a pillow in R_P whose goal overlaps one in
+        // R_A's outer band, whose own goal the first one covers; both wait (R_P narrowed to
+        // 24 cm across, so the outer one has nowhere clear to be dragged to)
+        let r = Regions {
+            placeable: vec![rect(0.15, 0.42, -0.12, 0.12)],
+            ..regions()
+        };
+        let inner = est(0, 0.32, 0.03, 12f64.to_radians());
+        let outer = est(1, 0.52, 0.09, 83f64.to_radians());
+        let both = [inner, outer];
+        let goals = [
+            BedPose::new(0.40, 0.03, -5f64.to_radians()),
+            BedPose::new(0.20, 0.0, 83f64.to_radians()),
+        ];
+        let p = policy(Strategy::Default);
+        let aimed = spread_goals(&goals, &r, &p);
+        let Candidates::Ordered(c, goal_of) =
+            candidates(&both, &goals, &aimed, &r, &p, &Tried::default(), &[])
+        else {
+            panic!("not finished")
+        };
+        assert_eq!(goal_of, vec![Some(0), Some(1)]);
+        assert!(c.iter().all(|c| c.blocked), "{c:?}");
+        // the inner pillow's slide to its goal pushes the outer one
+        let slide = c.iter().find(|c| c.index == 0).unwrap();
+        assert!(action_push_m(&inner, &slide.action, &both, &[]) > 0.0);
+        // the decision: not that slide
+        match decide(&both, &goals, &r, &p, &Tried::default(), &[]).0 {
+            Decision::Act { pillow, action, .. } => {
+                assert!(
+                    pillow == 1 || action_push_m(&inner, &action, &both, &[]) == 0.0,
+                    "{pillow}: {action:?}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
