@@ -524,14 +524,19 @@ fn sweep_contact_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], reg
                 .iter()
                 .filter(|at| meets(at, mover, other, 1.0, 0.01))
                 .count();
-            let weight = if regions.in_placeable(other.pose.x_m, other.pose.y_m) {
-                1.0
-            } else {
-                3.0
-            };
-            weight * touching as f64 * step_m
+            nudge_weight(regions, other) * touching as f64 * step_m
         })
         .sum()
+}
+
+/// What a nudge costs pillow `e` in the look-ahead: 3 outside R_P (it can take it out of R_A,
+/// or off the bed), 1 otherwise.
+fn nudge_weight(regions: &Regions, e: &Estimate) -> f64 {
+    if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+        1.0
+    } else {
+        3.0
+    }
 }
 
 /// A via point for sliding `mover` to `goal` round the other pillows: both legs (the first
@@ -896,15 +901,9 @@ fn plan_push_m(
         // there can take it out of R_A (seen on the twin: two pillows each on the other's goal,
         // both waiting; the one in R_P was slid to its goal first, through the other, which
         // went out of R_A)
-        let outside = |e: &Estimate| {
-            if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
-                1.0
-            } else {
-                3.0
-            }
-        };
+        let weight = |e: &Estimate| nudge_weight(regions, e);
         push += action_sweep(&sim[i], &action, |m, to| {
-            weighted_overlap_m(m, to, &sim, clutter, &outside)
+            weighted_overlap_m(m, to, &sim, clutter, &weight)
         }) + CONTACT_WEIGHT
             * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         sim[i].pose = target_of(&action);
@@ -1700,7 +1699,17 @@ mod tests {
         goals: &[BedPose],
         s: Strategy,
     ) -> (Decision, Vec<Option<usize>>) {
-        decide(e, goals, &regions(), &policy(s), &Tried::default(), &[])
+        decide_fresh(e, goals, &regions(), s)
+    }
+
+    /// The first decision of a task with strategy `s`: nothing tried yet, no clutter.
+    fn decide_fresh(
+        e: &[Estimate],
+        goals: &[BedPose],
+        r: &Regions,
+        s: Strategy,
+    ) -> (Decision, Vec<Option<usize>>) {
+        decide(e, goals, r, &policy(s), &Tried::default(), &[])
     }
 
     #[test]
@@ -1712,20 +1721,13 @@ mod tests {
         assert!(path_crosses(&estimates[0], &goals[0], &estimates, &[]));
         assert!(!path_crosses(&estimates[1], &goals[1], &estimates, &[]));
         let r = regions();
-        let (_, goal_of) = decide(
-            &estimates,
-            &goals,
-            &r,
-            &policy(Strategy::Default),
-            &Tried::default(),
-            &[],
-        );
+        let (_, goal_of) = decide_fresh(&estimates, &goals, &r, Strategy::Default);
         assert_eq!(
             goal_of,
             vec![Some(0), Some(1)],
             "the assignment this case is about"
         );
-        let first = |s: Strategy| match decide(&estimates, &goals, &r, &policy(s), &Tried::default(), &[]).0 {
+        let first = |s: Strategy| match decide_fresh(&estimates, &goals, &r, s).0 {
             Decision::Act { pillow, goal, .. } => (pillow, goal),
             other => panic!("{other:?}"),
         };
@@ -1812,16 +1814,7 @@ mod tests {
         let aimed = spread_goals(&goals, &r, &policy(Strategy::Default))[0];
         assert!(aimed.distance_m(&goal) > 0.01);
         let via = detour(&mover, &aimed, &both, &r, &[]).expect("a way round");
-        match decide(
-            &both,
-            &goals,
-            &r,
-            &policy(Strategy::Default),
-            &Tried::default(),
-            &[],
-        )
-        .0
-        {
+        match decide_fresh(&both, &goals, &r, Strategy::Default).0 {
             Decision::Act {
                 pillow: 0,
                 action: Action::PillowMove(m),
@@ -1830,15 +1823,7 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // the paper's Move goes straight
-        let paper = decide(
-            &both,
-            &goals,
-            &r,
-            &policy(Strategy::Paper),
-            &Tried::default(),
-            &[],
-        )
-        .0;
+        let paper = decide_fresh(&both, &goals, &r, Strategy::Paper).0;
         assert_eq!(via_of(&paper), None);
     }
 
@@ -1914,14 +1899,7 @@ mod tests {
         assert!(sweep_overlap_m(&mover, &long, &crowded, &[]) > pushed + 0.02);
         // and the decision drags it there
         let goals = [BedPose::new(0.25, 0.20, 0.0), BedPose::new(0.24, 0.0, 0.0)];
-        let (d, _) = decide(
-            &both,
-            &goals,
-            &r,
-            &policy(Strategy::Default),
-            &Tried::default(),
-            &[],
-        );
+        let (d, _) = decide_fresh(&both, &goals, &r, Strategy::Default);
         match d {
             Decision::Act {
                 pillow: 0,
@@ -2257,14 +2235,7 @@ mod tests {
     fn move_in_rp_drag_in_ra_unreachable_beyond() {
         let goals = [BedPose::new(0.30, 0.15, 0.0)];
         let r = regions();
-        let (d, _) = decide(
-            &[est(0, 0.25, -0.1, 0.5)],
-            &goals,
-            &r,
-            &policy(Strategy::Paper),
-            &Tried::default(),
-            &[],
-        );
+        let (d, _) = decide_fresh(&[est(0, 0.25, -0.1, 0.5)], &goals, &r, Strategy::Paper);
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -2275,14 +2246,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        let (d, _) = decide(
-            &[est(0, 0.50, 0.0, 0.0)],
-            &goals,
-            &r,
-            &policy(Strategy::Default),
-            &Tried::default(),
-            &[],
-        );
+        let (d, _) = decide_fresh(&[est(0, 0.50, 0.0, 0.0)], &goals, &r, Strategy::Default);
         match d {
             Decision::Act {
                 action: Action::PillowDrag(dr),
@@ -2293,14 +2257,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        let (d, _) = decide(
-            &[est(0, 0.60, 0.0, 0.0)],
-            &goals,
-            &r,
-            &policy(Strategy::Default),
-            &Tried::default(),
-            &[],
-        );
+        let (d, _) = decide_fresh(&[est(0, 0.60, 0.0, 0.0)], &goals, &r, Strategy::Default);
         assert_eq!(d, Decision::Stuck);
     }
 
@@ -2389,7 +2346,7 @@ mod tests {
         let goals = [BedPose::new(0.30, 0.15, 0.0)];
         let r = regions();
         let e = [est(0, 0.45, 0.0, 0.0)];
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Default);
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -2419,7 +2376,7 @@ mod tests {
             ),
             "{d:?}"
         );
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Paper);
         assert!(
             matches!(
                 d,
@@ -2441,7 +2398,7 @@ mod tests {
         let e = [est(0, 0.20, 0.0, 0.0), est(1, 0.35, 0.22, half_turn)];
         let goals = [BedPose::new(0.30, 0.0, 0.0), BedPose::new(0.35, -0.22, half_turn)];
         let r = regions();
-        let (d, goal_of) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
+        let (d, goal_of) = decide_fresh(&e, &goals, &r, Strategy::Default);
         assert_eq!(
             goal_of,
             vec![Some(0), Some(1)],
@@ -2465,7 +2422,7 @@ mod tests {
         assert_eq!(detour(&at_goal[1], &goals[1], &at_goal, &r, &[]), None);
         assert_eq!(acts_on(&d), Some((1, 1)), "{d:?}");
         // the paper's process does not look ahead
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Paper);
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
     }
 
@@ -2475,7 +2432,7 @@ mod tests {
         // 14° off: within ε (15°), outside 0.85 ε
         let e = [est(0, 0.30, 0.0, 14f64.to_radians())];
         let r = regions();
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &Tried::default(), &[]);
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Default);
         match d {
             Decision::Act {
                 action: Action::PillowMove(m),
@@ -2489,7 +2446,7 @@ mod tests {
         };
         let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &refined, &[]);
         assert_eq!(d, Decision::Finished);
-        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Paper), &Tried::default(), &[]);
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Paper);
         assert_eq!(d, Decision::Finished);
         // outside ε it is never accepted
         let off = [est(0, 0.30, 0.0, 16f64.to_radians())];
@@ -2570,17 +2527,7 @@ mod tests {
         // R_A ends at x = 0.55; at 0.57 the drag along the line grasps 8.75 cm in, at 0.4825
         let goals = [BedPose::new(0.30, 0.15, 0.0)];
         let r = regions();
-        let act = |s: Strategy, theta: f64| {
-            decide(
-                &[est(0, 0.57, 0.0, theta)],
-                &goals,
-                &r,
-                &policy(s),
-                &Tried::default(),
-                &[],
-            )
-            .0
-        };
+        let act = |s: Strategy, theta: f64| decide_fresh(&[est(0, 0.57, 0.0, theta)], &goals, &r, s).0;
         assert!(
             matches!(
                 act(Strategy::Default, 0.0),
