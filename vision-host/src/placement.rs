@@ -293,28 +293,49 @@ pub fn free_drag_target(
     // pillow left a slide through it); when none ends clear, the one that pushes least, ending
     // on another pillow included (before: the radial target regardless; seen on the twin
     // dropping a dragged pillow on one placed); the first of equals
-    let push = |p: &BedPose| {
-        let after = then_to.map_or(0.0, |goal| {
-            sweep_overlap_m(&Estimate { pose: *p, ..*mover }, goal, estimates, clutter)
+    // and a target whose pull, or the slide from there to `then_to`, pushes a pillow off the
+    // bed or out of reach ([`pushes_lost`]) counts [`LOST_COST_M`] more for each
+    let lost = |from: &Estimate, to: &BedPose| {
+        let drag = Action::PillowDrag(PillowDrag {
+            pillow: PillowRef {
+                id: from.id,
+                pose: from.pose,
+                size: from.size,
+            },
+            target: *to,
+            speed_percent: 0,
         });
+        LOST_COST_M * pushes_lost(from, &drag, estimates, regions, bed) as f64
+    };
+    let push = |p: &BedPose| {
+        let at_p = Estimate { pose: *p, ..*mover };
+        let after = then_to.map_or(0.0, |goal| sweep_overlap_m(&at_p, goal, estimates, clutter));
         sweep_overlap_m(mover, p, estimates, clutter) + after
+    };
+    let lost_on_the_way = |p: &BedPose| {
+        let at_p = Estimate { pose: *p, ..*mover };
+        lost(mover, p) + then_to.map_or(0.0, |goal| lost(&at_p, goal))
     };
     candidates
         .iter()
-        .map(|p| (!ends_clear(p), push(p), *p))
+        .map(|p| (lost_on_the_way(p), !ends_clear(p), push(p), *p))
         .fold(
             None,
-            |best: Option<(bool, f64, BedPose)>, (lands_on, o, p)| match best {
-                // a clear end beats any other; then less push; the earlier of equals
-                Some((b_lands_on, b, _))
-                    if (!b_lands_on && lands_on) || (b_lands_on == lands_on && b <= o + 1e-9) =>
+            |best: Option<(f64, bool, f64, BedPose)>, (loses, lands_on, o, p)| match best {
+                // losing fewer pillows beats any other (seen on the twin: the clear target
+                // chosen carried a pillow placed on the pull's line over the near edge);
+                // then a clear end; then less push; the earlier of equals
+                Some((b_loses, b_lands_on, b, _))
+                    if b_loses < loses - 1e-9
+                        || (b_loses <= loses + 1e-9
+                            && ((!b_lands_on && lands_on) || (b_lands_on == lands_on && b <= o + 1e-9))) =>
                 {
                     best
                 }
-                _ => Some((lands_on, o, p)),
+                _ => Some((loses, lands_on, o, p)),
             },
         )
-        .map(|(_, _, p)| p)
+        .map(|(_, _, _, p)| p)
 }
 
 /// `tried` with pillow `id` to be dragged in before it is moved ([`Tried::drag_first`]).
@@ -529,6 +550,99 @@ fn sweep_contact_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], reg
         .sum()
 }
 
+/// How far (metres of cost) the look-ahead counts a pillow that an action would push off
+/// the bed or out of reach ([`pushes_lost`]): more than any plan's slides through others.
+const LOST_COST_M: f64 = 1.0;
+
+/// How far (metres) a pushed pillow's footprint may hang over the bed's edge before it
+/// counts as lost. Seen on the twin: pillows pushed until 5-6 cm hung over the near edge fell
+/// off (a push goes on while the slide does).
+const LOST_OVERHANG_M: f64 = 0.03;
+
+/// The friction cone's half-angle of fabric on fabric (μ ≈ 0.6, as the twin's blanket and
+/// pillowcases), for [`pushed`].
+const PUSH_CONE_RAD: f64 = 0.54;
+
+/// Where the others end after `mover` slides through `poses` (from [`sweep_poses`]): a
+/// quasi-static push. At each step a pillow the footprint meets (as [`weighted_overlap_m`]) is
+/// moved 5 mm at a time until they no longer meet (10 cm a step at most): along the mover's
+/// motion while that lies within the friction cone of the contact's normal (taken from the
+/// mover's centre to the pillow's), else along the cone's edge nearest the motion. So a pillow
+/// met head-on rides ahead of the mover for the rest of the slide, and one met at the side is
+/// pushed aside and let go (one met by a turn, or behind, along the normal). Seen on the twin: a drag met a pillow placed near its line and
+/// carried it 20 cm, over the bed's near edge, where the two footprints overlapped for half
+/// that.
+fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Estimate> {
+    let mut out = estimates.to_vec();
+    let mut prev = mover.pose;
+    for at in poses {
+        let motion = (at.y_m - prev.y_m).atan2(at.x_m - prev.x_m);
+        let moves = (at.x_m - prev.x_m).hypot(at.y_m - prev.y_m) > 1e-6;
+        prev = *at;
+        for e in out.iter_mut().filter(|e| e.id != mover.id) {
+            if !meets(at, mover, e, 0.9, 0.0) {
+                continue;
+            }
+            let normal = (e.pose.y_m - at.y_m).atan2(e.pose.x_m - at.x_m);
+            let off = pillow_protocol::geometry::wrap_full_turn_rad(motion - normal);
+            let dir = if !moves || off.abs() >= std::f64::consts::FRAC_PI_2 {
+                normal
+            } else if off.abs() <= PUSH_CONE_RAD {
+                motion
+            } else {
+                normal + PUSH_CONE_RAD.copysign(off)
+            };
+            let (s, c) = dir.sin_cos();
+            for _ in 0..20 {
+                if !meets(at, mover, e, 0.9, 0.0) {
+                    break;
+                }
+                e.pose.x_m += 0.005 * c;
+                e.pose.y_m += 0.005 * s;
+            }
+        }
+    }
+    out
+}
+
+/// How many pillows `action` on `mover` would push off the bed (hanging more than
+/// [`LOST_OVERHANG_M`] over its edge: off the near edge it falls out of view) or out of the arm's
+/// reach ([`reachable`]) that were on it and in reach before ([`pushed`], through a Move's
+/// via if it has one). `bed` `None`: only reach is checked.
+fn pushes_lost(
+    mover: &Estimate,
+    action: &Action,
+    estimates: &[Estimate],
+    regions: &Regions,
+    bed: Option<&Bed>,
+) -> usize {
+    let legs: Vec<BedPose> = match action {
+        Action::PillowMove(PillowMove {
+            via: Some(via),
+            target,
+            ..
+        }) => vec![*via, *target],
+        Action::PillowMove(m) => vec![m.target],
+        Action::PillowDrag(d) => vec![d.target],
+        _ => return 0,
+    };
+    let mut now = estimates.to_vec();
+    let mut from = *mover;
+    for to in legs {
+        now = pushed(&from, &sweep_poses(&from, &to).0, &now);
+        from = Estimate { pose: to, ..from };
+    }
+    let kept = |e: &Estimate| {
+        bed.is_none_or(|b| footprint_on_bed(b, &e.pose, &e.size, -LOST_OVERHANG_M))
+            && reachable(regions, e, Strategy::Default)
+    };
+    estimates
+        .iter()
+        .zip(&now)
+        .filter(|(before, after)| before.id != mover.id && kept(before) && !kept(after))
+        .count()
+}
+
 /// What a nudge costs pillow `e` in the look-ahead: 3 outside R_P (it can take it out of R_A,
 /// or off the bed), 1 otherwise.
 fn nudge_weight(regions: &Regions, e: &Estimate) -> f64 {
@@ -691,13 +805,36 @@ pub fn decide(
     let pick = if policy.strategy == Strategy::Default && ordered.len() > 1 {
         // the unblocked ones first (a blocked goal waits for the pillow on it)
         let unblocked = ordered.iter().filter(|c| !c.blocked).count();
-        let pool = if unblocked > 0 { unblocked } else { ordered.len() };
-        let costs: Vec<f64> = ordered[..pool]
-            .iter()
-            .map(|c| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c, clutter))
-            .collect();
+        let mut pool = if unblocked > 0 { unblocked } else { ordered.len() };
+        let cost = |c: &Candidate| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c, clutter);
+        let mut costs: Vec<f64> = ordered[..pool].iter().map(cost).collect();
+        let least = |costs: &[f64]| {
+            (0..costs.len()).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
+        };
+        if costs[least(&costs)] >= LOST_COST_M && pool < ordered.len() {
+            // every unblocked plan pushes a pillow off the bed or out of reach: a drag that
+            // waits (its target cannot end clear) goes first if its plan loses none (seen on
+            // the twin: the one unblocked Move slid a pillow through another, which the pillow
+            // dragged in after it then carried over the near edge). Not a Move onto a pillow
+            // lying on its goal: that pushes the pillow further than the look-ahead's push
+            // model (seen: 12 cm, towards the bed's side, where it was lost).
+            costs.extend(ordered[pool..].iter().map(|c| {
+                match c.action {
+                    Action::PillowDrag(_) => Some(cost(c))
+                        .filter(|&m| m < LOST_COST_M)
+                        .unwrap_or(f64::INFINITY),
+                    _ => f64::INFINITY,
+                }
+            }));
+            pool = ordered.len();
+            tracing::debug!(
+                ?costs,
+                "every unblocked plan loses a pillow: the waiting drags weighed too"
+            );
+        }
         // the least pushing plan; the greedy order among equals
-        (0..pool).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
+        debug_assert_eq!(costs.len(), pool);
+        least(&costs)
     } else {
         0
     };
@@ -905,7 +1042,8 @@ fn plan_push_m(
         push += action_sweep(&sim[i], &action, |m, to| {
             weighted_overlap_m(m, to, &sim, clutter, &weight)
         }) + CONTACT_WEIGHT
-            * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
+            * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions))
+            + LOST_COST_M * pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref()) as f64;
         sim[i].pose = target_of(&action);
         step = match candidates(&sim, goals, aimed, regions, policy, tried, clutter) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
@@ -2549,5 +2687,189 @@ mod tests {
             Decision::Stuck,
             "a long side towards the robot: R_A's own case"
         );
+    }
+
+    /// The paper's site as the edge computes it: its bed and regions (R_P, R_A) at 1 cm.
+    fn paper_site() -> (Bed, Regions) {
+        use niryo_one::regions::{BedGeometry, RegionGrid, RegionParams, compute_regions};
+        let bed = pillow_protocol::site::Site::paper_default().bed;
+        let grids = compute_regions(&BedGeometry::from(&bed), &RegionParams::paper_default()).unwrap();
+        let outline = |g: &RegionGrid| {
+            vec![PolygonInRobot {
+                vertices_m: g.polygon_in_robot(0.005),
+            }]
+        };
+        let regions = Regions {
+            pillow_height_m: 0.065,
+            resolution_m: 0.01,
+            accessible: outline(&grids.accessible),
+            placeable: outline(&grids.placeable),
+        };
+        (bed, regions)
+    }
+
+    #[test]
+    fn a_pillow_met_head_on_rides_ahead_and_one_met_at_the_side_is_pushed_aside() {
+        // the mover's long axis across its slide from x 0.45 to 0.20
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        let mover = est(0, 0.45, 0.0, half_turn);
+        let to = BedPose::new(0.20, 0.0, half_turn);
+        let poses = sweep_poses(&mover, &to).0;
+        let moved = |other: Estimate| {
+            let after = pushed(&mover, &poses, &[mover, other]);
+            (
+                after[1].pose.x_m - other.pose.x_m,
+                after[1].pose.y_m - other.pose.y_m,
+            )
+        };
+        // head-on: carried ahead for the rest of the slide, about 17 cm, without turning aside
+        let (dx, dy) = moved(est(1, 0.30, 0.0, 0.0));
+        assert!(dx < -0.14 && dy.abs() < 0.005, "{dx} {dy}");
+        // met at the mover's end: pushed aside a little and let go
+        let (dx, dy) = moved(est(1, 0.30, 0.14, 0.0));
+        assert!(dx.hypot(dy) < 0.04 && dy > 0.0, "{dx} {dy}");
+        // clear of the slide: not moved
+        assert_eq!(moved(est(1, 0.30, 0.25, 0.0)), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_drag_that_would_carry_a_pillow_over_the_near_edge_is_aimed_where_it_carries_none() {
+        // four-pillow seed 4's fourth decision: pillow 0 just placed on its goal, 2 cm from the
+        // bed's near edge; pillow 2 in R_A's outer band to be dragged in towards its goal
+        let (bed, r) = paper_site();
+        let e = |id, x, y, deg: f64| est(id, x, y, deg.to_radians());
+        let all = [
+            e(1, 0.4017, -0.0376, 52.70),
+            e(3, 0.2875, -0.2347, -20.56),
+            e(0, 0.2648, 0.2595, -35.11),
+            e(2, 0.4771, 0.2186, -63.80),
+        ];
+        let g = |x, y, deg: f64| BedPose::new(x, y, deg.to_radians());
+        let goals = [
+            g(0.2595, 0.2479, -31.13),
+            g(0.2896, -0.2356, -21.78),
+            g(0.3885, -0.0339, 57.02),
+            g(0.2140, 0.0395, 87.00),
+        ];
+        let p = Policy {
+            bed: Some(bed),
+            ..policy(Strategy::Default)
+        };
+        // pillow 2's goal, as the default aims it
+        let goal = spread_goals(&goals, &r, &p)[3];
+        let mover = all[3];
+        let drag = |target: BedPose| {
+            Action::PillowDrag(PillowDrag {
+                pillow: PillowRef {
+                    id: mover.id,
+                    pose: mover.pose,
+                    size: mover.size,
+                },
+                target,
+                speed_percent: 40,
+            })
+        };
+        // the target chosen before (pushing least): on the twin the pull carried pillow 0 7 cm
+        // towards the near edge and it fell off; the push model sees it go
+        let before = BedPose::new(0.2408, 0.0561, mover.pose.theta_rad);
+        assert_eq!(pushes_lost(&mover, &drag(before), &all, &r, Some(&bed)), 1);
+        let t = free_drag_target(
+            &mover,
+            &r,
+            p.drag_margin_m,
+            &all,
+            Some(&goal),
+            false,
+            Some(&bed),
+            &[],
+        )
+        .unwrap();
+        assert!(r.in_placeable(t.x_m, t.y_m));
+        assert_eq!(pushes_lost(&mover, &drag(t), &all, &r, Some(&bed)), 0, "{t:?}");
+        // nor does the slide from there to the goal lose one
+        let slide = Action::PillowMove(pillow_move(
+            PillowRef {
+                id: mover.id,
+                pose: t,
+                size: mover.size,
+            },
+            goal,
+            &p,
+        ));
+        let at_t = Estimate { pose: t, ..mover };
+        assert_eq!(pushes_lost(&at_t, &slide, &all, &r, Some(&bed)), 0, "{t:?}");
+    }
+
+    #[test]
+    fn when_every_unblocked_plan_loses_a_pillow_a_waiting_drag_that_loses_none_goes_first() {
+        // four-pillow seed 43's first decision (its estimates and the clutter the host saw):
+        // pillow 1's Move, the one unblocked candidate, leaves it where the drag of pillow 2
+        // that must follow carries it over the near edge (on the twin: 15.6 cm); the drag of
+        // pillow 2 waits (its target cannot end clear), but played out first its plan loses
+        // none
+        let (bed, r) = paper_site();
+        let e = |id, x, y, deg: f64, length_m, width_m| Estimate {
+            size: PillowSize {
+                length_m,
+                width_m,
+                height_m: 0.065,
+            },
+            ..est(id, x, y, deg.to_radians())
+        };
+        let all = [
+            e(0, 0.2256, 0.2492, 1.22, 0.2001, 0.1285),
+            e(1, 0.2679, -0.0090, -35.31, 0.2003, 0.1339),
+            e(2, 0.4881, -0.2205, -67.71, 0.2020, 0.1306),
+            e(3, 0.4240, 0.1804, -85.91, 0.2022, 0.1292),
+        ];
+        let g = |x, y, deg: f64| BedPose::new(x, y, deg.to_radians());
+        let goals = [
+            g(0.2729, -0.1378, -9.74),
+            g(0.2600, 0.0853, -53.83),
+            g(0.2656, 0.2882, 5.26),
+            g(0.2462, -0.2803, -11.87),
+        ];
+        let c = |x_m, y_m, radius_m, height_m| Clutter {
+            x_m,
+            y_m,
+            radius_m,
+            height_m,
+        };
+        let clutter = [
+            c(0.5416, 0.3006, 0.0263, 0.0183),
+            c(0.5346, -0.0447, 0.0234, 0.0185),
+            c(0.4596, 0.3222, 0.0263, 0.0396),
+            c(0.4139, 0.0549, 0.0125, 0.0750),
+            c(0.3280, 0.0742, 0.0491, 0.0689),
+            c(0.2827, 0.1523, 0.0687, 0.0684),
+            c(0.2684, 0.1051, 0.0130, 0.0203),
+            c(0.2279, -0.2536, 0.0333, 0.0355),
+            c(0.1783, -0.2732, 0.0341, 0.0370),
+        ];
+        let p = Policy {
+            bed: Some(bed),
+            ..policy(Strategy::Default)
+        };
+        let tried = Tried::default();
+        let aimed = spread_goals(&goals, &r, &p);
+        let Candidates::Ordered(ordered, _) = candidates(&all, &goals, &aimed, &r, &p, &tried, &clutter)
+        else {
+            panic!("the task is not finished")
+        };
+        let unblocked: Vec<&Candidate> = ordered.iter().filter(|c| !c.blocked).collect();
+        assert!(!unblocked.is_empty());
+        for u in &unblocked {
+            let cost = plan_push_m(&all, &goals, &aimed, &r, &p, &tried, u, &clutter);
+            assert!(cost >= LOST_COST_M, "pillow {}: {cost}", all[u.index].id);
+        }
+        let (d, _) = decide(&all, &goals, &r, &p, &tried, &clutter);
+        match d {
+            Decision::Act {
+                pillow: 2,
+                action: Action::PillowDrag(_),
+                ..
+            } => {}
+            other => panic!("{other:?}"),
+        }
     }
 }
