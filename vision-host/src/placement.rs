@@ -296,16 +296,7 @@ pub fn free_drag_target(
     // and a target whose pull, or the slide from there to `then_to`, pushes a pillow off the
     // bed or out of reach ([`pushes_lost`]) counts [`LOST_COST_M`] more for each
     let lost = |from: &Estimate, to: &BedPose| {
-        let drag = Action::PillowDrag(PillowDrag {
-            pillow: PillowRef {
-                id: from.id,
-                pose: from.pose,
-                size: from.size,
-            },
-            target: *to,
-            speed_percent: 0,
-        });
-        LOST_COST_M * pushes_lost(from, &drag, estimates, regions, bed) as f64
+        LOST_COST_M * slides_lose(from, &[*to], estimates, regions, bed) as f64
     };
     let push = |p: &BedPose| {
         let at_p = Estimate { pose: *p, ..*mover };
@@ -569,9 +560,9 @@ const PUSH_CONE_RAD: f64 = 0.54;
 /// motion while that lies within the friction cone of the contact's normal (taken from the
 /// mover's centre to the pillow's), else along the cone's edge nearest the motion. So a pillow
 /// met head-on rides ahead of the mover for the rest of the slide, and one met at the side is
-/// pushed aside and let go (one met by a turn, or behind, along the normal). Seen on the twin: a drag met a pillow placed near its line and
-/// carried it 20 cm, over the bed's near edge, where the two footprints overlapped for half
-/// that.
+/// pushed aside and let go (one met by a turn, or behind, along the normal). Seen on the twin:
+/// a drag met a pillow placed near its line and carried it 20 cm, over the bed's near edge,
+/// where the two footprints overlapped for half that.
 fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Estimate> {
     let mut out = estimates.to_vec();
     let mut prev = mover.pose;
@@ -605,10 +596,8 @@ fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Es
     out
 }
 
-/// How many pillows `action` on `mover` would push off the bed (hanging more than
-/// [`LOST_OVERHANG_M`] over its edge: off the near edge it falls out of view) or out of the arm's
-/// reach ([`reachable`]) that were on it and in reach before ([`pushed`], through a Move's
-/// via if it has one). `bed` `None`: only reach is checked.
+/// How many pillows `action` on `mover` would push off the bed or out of the arm's reach
+/// ([`slides_lose`], through a Move's via if it has one).
 fn pushes_lost(
     mover: &Estimate,
     action: &Action,
@@ -626,11 +615,25 @@ fn pushes_lost(
         Action::PillowDrag(d) => vec![d.target],
         _ => return 0,
     };
+    slides_lose(mover, &legs, estimates, regions, bed)
+}
+
+/// How many pillows sliding `mover` straight through `legs` in turn ([`pushed`]) would leave
+/// hanging more than [`LOST_OVERHANG_M`] over the bed's edge (off the near edge it falls out of
+/// view) or out of the arm's reach ([`reachable`]) that were on the bed and in reach before.
+/// `bed` `None`: only reach is checked.
+fn slides_lose(
+    mover: &Estimate,
+    legs: &[BedPose],
+    estimates: &[Estimate],
+    regions: &Regions,
+    bed: Option<&Bed>,
+) -> usize {
     let mut now = estimates.to_vec();
     let mut from = *mover;
     for to in legs {
-        now = pushed(&from, &sweep_poses(&from, &to).0, &now);
-        from = Estimate { pose: to, ..from };
+        now = pushed(&from, &sweep_poses(&from, to).0, &now);
+        from = Estimate { pose: *to, ..from };
     }
     let kept = |e: &Estimate| {
         bed.is_none_or(|b| footprint_on_bed(b, &e.pose, &e.size, -LOST_OVERHANG_M))
