@@ -293,32 +293,28 @@ pub fn free_drag_target(
     // pillow left a slide through it); when none ends clear, the one that pushes least, ending
     // on another pillow included (before: the radial target regardless; seen on the twin
     // dropping a dragged pillow on one placed); the first of equals
-    // and a target whose pull, or the slide from there to `then_to`, pushes a pillow off the
-    // bed or out of reach ([`pushes_lost`]) counts [`LOST_COST_M`] more for each
-    let lost = |from: &Estimate, to: &BedPose| {
-        LOST_COST_M * slides_lose(from, &[*to], estimates, regions, bed) as f64
-    };
-    let push = |p: &BedPose| {
-        let at_p = Estimate { pose: *p, ..*mover };
-        let after = then_to.map_or(0.0, |goal| sweep_overlap_m(&at_p, goal, estimates, clutter));
-        sweep_overlap_m(mover, p, estimates, clutter) + after
-    };
-    let lost_on_the_way = |p: &BedPose| {
-        let at_p = Estimate { pose: *p, ..*mover };
-        lost(mover, p) + then_to.map_or(0.0, |goal| lost(&at_p, goal))
-    };
+    // and fewer pillows lost ([`slides_lose`]) on the pull and the slide from there to
+    // `then_to` beats any of that
     candidates
         .iter()
-        .map(|p| (lost_on_the_way(p), !ends_clear(p), push(p), *p))
+        .map(|p| {
+            let at_p = Estimate { pose: *p, ..*mover };
+            let after = then_to.map_or(0.0, |goal| sweep_overlap_m(&at_p, goal, estimates, clutter));
+            let push = sweep_overlap_m(mover, p, estimates, clutter) + after;
+            // each slide on the estimates as they are now, as the push is
+            let loses = slides_lose(mover, &[*p], estimates, regions, bed)
+                + then_to.map_or(0, |goal| slides_lose(&at_p, &[*goal], estimates, regions, bed));
+            (loses, !ends_clear(p), push, *p)
+        })
         .fold(
             None,
-            |best: Option<(f64, bool, f64, BedPose)>, (loses, lands_on, o, p)| match best {
+            |best: Option<(usize, bool, f64, BedPose)>, (loses, lands_on, o, p)| match best {
                 // losing fewer pillows beats any other (seen on the twin: the clear target
                 // chosen carried a pillow placed on the pull's line over the near edge);
                 // then a clear end; then less push; the earlier of equals
                 Some((b_loses, b_lands_on, b, _))
-                    if b_loses < loses - 1e-9
-                        || (b_loses <= loses + 1e-9
+                    if b_loses < loses
+                        || (b_loses == loses
                             && ((!b_lands_on && lands_on) || (b_lands_on == lands_on && b <= o + 1e-9))) =>
                 {
                     best
@@ -605,17 +601,7 @@ fn pushes_lost(
     regions: &Regions,
     bed: Option<&Bed>,
 ) -> usize {
-    let legs: Vec<BedPose> = match action {
-        Action::PillowMove(PillowMove {
-            via: Some(via),
-            target,
-            ..
-        }) => vec![*via, *target],
-        Action::PillowMove(m) => vec![m.target],
-        Action::PillowDrag(d) => vec![d.target],
-        _ => return 0,
-    };
-    slides_lose(mover, &legs, estimates, regions, bed)
+    slides_lose(mover, &action_legs(action), estimates, regions, bed)
 }
 
 /// How many pillows sliding `mover` straight through `legs` in turn ([`pushed`]) would leave
@@ -1062,22 +1048,33 @@ fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate], clut
     action_sweep(mover, action, |m, to| sweep_overlap_m(m, to, estimates, clutter))
 }
 
-/// `sweep` (of a pillow sliding straight to a pose) over the legs of `action`: a Move's via
-/// and target, or a Drag's target.
-fn action_sweep(mover: &Estimate, action: &Action, sweep: impl Fn(&Estimate, &BedPose) -> f64) -> f64 {
+/// The straight legs `action` slides its pillow through: a Move's via and target, or a Drag's
+/// target (none for other actions).
+fn action_legs(action: &Action) -> Vec<BedPose> {
     match action {
         Action::PillowMove(PillowMove {
             via: Some(via),
             target,
             ..
-        }) => {
-            let at_via = Estimate { pose: *via, ..*mover };
-            sweep(mover, via) + sweep(&at_via, target)
-        }
-        Action::PillowMove(m) => sweep(mover, &m.target),
-        Action::PillowDrag(d) => sweep(mover, &d.target),
-        _ => 0.0,
+        }) => vec![*via, *target],
+        Action::PillowMove(m) => vec![m.target],
+        Action::PillowDrag(d) => vec![d.target],
+        _ => Vec::new(),
     }
+}
+
+/// `sweep` (of a pillow sliding straight to a pose) summed over [`action_legs`], each leg
+/// starting where the one before ends.
+fn action_sweep(mover: &Estimate, action: &Action, sweep: impl Fn(&Estimate, &BedPose) -> f64) -> f64 {
+    let mut from = *mover;
+    action_legs(action)
+        .iter()
+        .map(|to| {
+            let s = sweep(&from, to);
+            from = Estimate { pose: *to, ..from };
+            s
+        })
+        .sum()
 }
 
 /// Whether the arm can act on pillow `e`: its centre in R_A; for the default strategy also a
