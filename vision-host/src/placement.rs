@@ -359,6 +359,23 @@ pub fn off_centre_grasp(
     goal: &BedPose,
     regions: &Regions,
 ) -> Option<[f64; 2]> {
+    near_part_grasp(pose, size, goal, regions, false)
+}
+
+/// [`off_centre_grasp`] for a short slide into R_P (to a drag's target, not the goal): also
+/// towards a corner, 3-4.5 cm along and 3-4 cm across at once, at most 6 cm from the centre.
+/// (Tried for every Move from beyond R_P, corner grasps slipped on slides of 40 cm to the goal.)
+pub fn move_in_grasp(pose: &BedPose, size: &PillowSize, to: &BedPose, regions: &Regions) -> Option<[f64; 2]> {
+    near_part_grasp(pose, size, to, regions, true)
+}
+
+fn near_part_grasp(
+    pose: &BedPose,
+    size: &PillowSize,
+    goal: &BedPose,
+    regions: &Regions,
+    corners: bool,
+) -> Option<[f64; 2]> {
     let inside = |x: f64, y: f64| placeable_within(regions, x, y, 0.01);
     let at = |p: &BedPose, o: [f64; 2]| {
         let (s, c) = p.theta_rad.sin_cos();
@@ -373,6 +390,15 @@ pub fn off_centre_grasp(
     for b in [0.03, 0.04] {
         if b <= size.width_m / 2.0 - 0.025 {
             candidates.extend([[0.0, b], [0.0, -b]]);
+        }
+    }
+    if corners {
+        for a in [0.03, 0.045] {
+            for b in [0.03, 0.04] {
+                if a <= size.length_m / 2.0 - 0.03 && b <= size.width_m / 2.0 - 0.025 && a.hypot(b) <= 0.06 {
+                    candidates.extend([[a, b], [a, -b], [-a, b], [-a, -b]]);
+                }
+            }
         }
     }
     candidates.sort_by(|p, q| p[0].hypot(p[1]).total_cmp(&q[0].hypot(q[1])));
@@ -808,12 +834,9 @@ pub fn decide(
             // lying on its goal: that pushes the pillow further than the look-ahead's push
             // model (seen: 12 cm, towards the bed's side, where it was lost).
             costs.extend(ordered[pool..].iter().map(|c| {
-                match c.action {
-                    Action::PillowDrag(_) => Some(cost(c))
-                        .filter(|&m| m < LOST_COST_M)
-                        .unwrap_or(f64::INFINITY),
-                    _ => f64::INFINITY,
-                }
+                drag_in_target(&estimates[c.index], &c.action, &aimed[c.goal], regions)
+                    .and_then(|_| Some(cost(c)).filter(|&m| m < LOST_COST_M))
+                    .unwrap_or(f64::INFINITY)
             }));
             pool = ordered.len();
             tracing::debug!(
@@ -837,6 +860,20 @@ pub fn decide(
             goal_of,
         ),
         None => (Decision::Stuck, goal_of),
+    }
+}
+
+/// Where `action` leaves pillow `e` when it brings it into R_P rather than to its goal (aimed
+/// at `goal`): a Drag's target, or the default's Move of a pillow beyond R_P to such a target.
+fn drag_in_target(e: &Estimate, action: &Action, goal: &BedPose, regions: &Regions) -> Option<BedPose> {
+    match action {
+        Action::PillowDrag(d) => Some(d.target),
+        Action::PillowMove(m)
+            if !regions.in_placeable(e.pose.x_m, e.pose.y_m) && m.target.distance_m(goal) > 1e-9 =>
+        {
+            Some(m.target)
+        }
+        _ => None,
     }
 }
 
@@ -919,13 +956,13 @@ fn candidates(
                 action = drag;
             }
             if policy.strategy == Strategy::Default
-                && let Action::PillowDrag(d) = &action
+                && let Some(target) = drag_in_target(e, &action, &aimed[g], regions)
             {
                 // default: a drag waits, like a Move to a blocked goal, while its target cannot
                 // end clear of the other pillows, and only then (seen on the twin: a pillow
                 // dragged onto one lying beside its goal pushed that one off the bed's near
                 // edge; moved first, the neighbour would have made room)
-                blocked = !ends_clear(e, &d.target, estimates);
+                blocked = !ends_clear(e, &target, estimates);
             }
             let crosses =
                 policy.strategy == Strategy::Default && action_push_m(e, &action, estimates, clutter) > 0.0;
@@ -1171,6 +1208,22 @@ fn action_for(
         })
         .flatten()
         .or_else(|| drag_target(&e.pose, regions, policy.drag_margin_m))?;
+    if let Some(offset) = (ours && !drag_first)
+        .then(|| move_in_grasp(&e.pose, &e.size, &target, regions))
+        .flatten()
+    {
+        // default: where a top-down grasp of its near part reaches it, the pillow is moved
+        // to the drag's target instead of dragged (seen on the twin: a drag's gripper, coming
+        // in at the side, pushed a blanket fold lying against the pillow into it and closed on
+        // nothing, six times, each pushing the pillow 2.5 cm further out)
+        return Some(Action::PillowMove(PillowMove {
+            pillow,
+            target,
+            grasp_offset_m: offset,
+            via: None,
+            speed_percent: policy.speed_percent,
+        }));
+    }
     Some(Action::PillowDrag(PillowDrag {
         pillow,
         target,
@@ -2524,6 +2577,60 @@ mod tests {
                 }
             ),
             "{d:?}"
+        );
+    }
+
+    /// The default's first decision, which must be a Pillow Move.
+    fn first_move(e: &[Estimate], goals: &[BedPose], r: &Regions) -> PillowMove {
+        match decide_fresh(e, goals, r, Strategy::Default).0 {
+            Decision::Act {
+                action: Action::PillowMove(m),
+                ..
+            } => m,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_pillow_beyond_rp_is_moved_in_by_its_near_part_or_corner_where_no_grasp_takes_it_to_its_goal() {
+        // the near part's grasp point would end outside R_P at the goal (|y| ≤ 0.3), so no
+        // off-centre Move to the goal; it holds at the drag's target, so a Move there (top-down,
+        // where a drag's side approach could push a fold into the pillow) instead of the drag
+        let goals = [BedPose::new(0.30, -0.27, std::f64::consts::FRAC_PI_2)];
+        let r = regions();
+        let e = [est(0, 0.45, 0.0, 0.0)];
+        assert_eq!(off_centre_grasp(&e[0].pose, &e[0].size, &goals[0], &r), None);
+        let m = first_move(&e, &goals, &r);
+        assert_eq!(m.grasp_offset_m, [-0.045, 0.0]);
+        assert!(m.target.distance_m(&goals[0]) > 0.1, "{m:?}");
+        assert!(r.in_placeable(m.target.x_m, m.target.y_m), "{m:?}");
+        assert!(
+            m.target.x_m < 0.45 && m.target.y_m.abs() < 1e-9,
+            "towards the base: {m:?}"
+        );
+        // once tried, the drag to the same place
+        let tried = Tried {
+            no_offset: vec![0],
+            ..Tried::default()
+        };
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &tried, &[]);
+        let Decision::Act {
+            action: Action::PillowDrag(drag),
+            ..
+        } = d
+        else {
+            panic!("{d:?}")
+        };
+        assert!(drag.target.distance_m(&m.target) < 1e-9, "{drag:?} {m:?}");
+        // turned 60° to the line to the base, only a grasp towards its near corner is in R_P:
+        // a drag to the goal (no grasp along an axis reaches), a corner grasp to the drag's target
+        let e = [est(0, 0.455, 0.0, 60f64.to_radians())];
+        assert_eq!(off_centre_grasp(&e[0].pose, &e[0].size, &goals[0], &r), None);
+        let m = first_move(&e, &goals, &r);
+        assert_eq!(m.grasp_offset_m, [-0.03, 0.04]);
+        assert!(
+            r.in_placeable(m.target.x_m, m.target.y_m) && m.target.x_m < 0.455,
+            "{m:?}"
         );
     }
 
