@@ -1136,7 +1136,8 @@ fn reachable(regions: &Regions, e: &Estimate, strategy: Strategy) -> bool {
 }
 
 /// The action for pillow `e` towards `goal`: a Pillow Move from R_P; from R_A only, the
-/// default's off-centre Move where one fits, else a Drag into R_P; `None` when unreachable
+/// default's off-centre Move where one fits, else a Drag into R_P (the default: a Move by the
+/// near part to the drag's target where [`move_in_grasp`] fits); `None` when unreachable
 /// (reported by the caller) or there is nowhere to drag it.
 fn action_for(
     e: &Estimate,
