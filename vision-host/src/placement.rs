@@ -835,7 +835,8 @@ pub fn decide(
             // model (seen: 12 cm, towards the bed's side, where it was lost).
             costs.extend(ordered[pool..].iter().map(|c| {
                 drag_in_target(&estimates[c.index], &c.action, &aimed[c.goal], regions)
-                    .and_then(|_| Some(cost(c)).filter(|&m| m < LOST_COST_M))
+                    .map(|_| cost(c))
+                    .filter(|&m| m < LOST_COST_M)
                     .unwrap_or(f64::INFINITY)
             }));
             pool = ordered.len();
@@ -1182,13 +1183,7 @@ fn action_for(
         .then(|| off_centre_grasp(&e.pose, &e.size, goal, regions))
         .flatten()
     {
-        return Some(Action::PillowMove(PillowMove {
-            pillow,
-            target: *goal,
-            grasp_offset_m: offset,
-            via: None,
-            speed_percent: policy.speed_percent,
-        }));
+        return Some(offset_move(pillow, *goal, offset, policy));
     }
     // default: clear of the other pillows where there is such a place, else where it pushes
     // least; once refused by the edge (`tried.no_offset`, set in `run_task`), only along the
@@ -1217,19 +1212,24 @@ fn action_for(
         // to the drag's target instead of dragged (seen on the twin: a drag's gripper, coming
         // in at the side, pushed a blanket fold lying against the pillow into it and closed on
         // nothing, six times, each pushing the pillow 2.5 cm further out)
-        return Some(Action::PillowMove(PillowMove {
-            pillow,
-            target,
-            grasp_offset_m: offset,
-            via: None,
-            speed_percent: policy.speed_percent,
-        }));
+        return Some(offset_move(pillow, target, offset, policy));
     }
     Some(Action::PillowDrag(PillowDrag {
         pillow,
         target,
         speed_percent: policy.speed_percent,
     }))
+}
+
+/// A straight Pillow Move of `pillow` to `target`, grasped `offset` (pillow frame) from its centre.
+fn offset_move(pillow: PillowRef, target: BedPose, offset: [f64; 2], policy: &Policy) -> Action {
+    Action::PillowMove(PillowMove {
+        pillow,
+        target,
+        grasp_offset_m: offset,
+        via: None,
+        speed_percent: policy.speed_percent,
+    })
 }
 
 /// A Pillow Move to `goal`. The default strategy's fine move: when the residual is inside the
