@@ -11,8 +11,9 @@
 //!   the two equivalent angles unless only the longer one keeps joint 6 inside its limits. The
 //!   fingers close across the pillow (finger yaw = pillow angle + π/2).
 //! - **Pillow Drag** ([`Action::PillowDrag`]): open, come down beside the pillow on the robot's
-//!   side, reach the middle of an edge that faces the robot square to that edge (or, if no
-//!   such approach is reachable, along the line from the robot base through the centre),
+//!   side (3 cm from the grasp point), reach the middle of an edge that faces the robot square
+//!   to that edge (or, if no such approach is reachable, along the line from the robot base
+//!   through the centre),
 //!   horizontally or tilted (the first of `side_pitches_rad` that works), close on the side
 //!   fabric ~1.25 cm inside that edge at mid-height, pull so the centre moves to the target at
 //!   constant height and orientation, open, retreat, park. (Reaching in along the base line
@@ -57,7 +58,9 @@ pub struct MacroParams {
     /// The side grasp point lies this far inside the pillow's near edge.
     pub drag_edge_inset_m: f64,
     /// Before and after the side grasp the gripper stands this far from the grasp point,
-    /// towards the robot.
+    /// towards the robot: it comes down there and reaches in. 3 cm (the fingertips 7.5 mm
+    /// clear of the pillow's edge): coming down 6 cm away, the reaching gripper shoved blanket
+    /// folds lying in front of the pillow into it and the fingers closed on nothing.
     pub drag_standoff_m: f64,
     /// Slides and pulls are cut into waypoints at most this far apart and turning at most
     /// this much each, up to `max_slide_steps`.
@@ -81,7 +84,7 @@ impl Default for MacroParams {
             side_grasp_height_m: 0.03,
             side_pitches_rad: vec![0.0, FRAC_PI_8, 2.0 * FRAC_PI_8, 3.0 * FRAC_PI_8],
             drag_edge_inset_m: niryo_one::regions::DRAG_EDGE_INSET_M,
-            drag_standoff_m: 0.06,
+            drag_standoff_m: 0.03,
             slide_step_m: 0.02,
             slide_step_rad: 10f64.to_radians(),
             max_slide_steps: 24,

@@ -295,3 +295,98 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
     }
     assert!(tried >= 2, "{tried} lines had room on the bed");
 }
+
+/// The first drag of every pillow that starts in R_A \ R_P in the four-pillow bench's first
+/// 12 scenarios (`pillowctl bench --pillows 4 --clutter 3`: toys, and blanket folds draped over
+/// pillows' edges), from the pillow's true pose, on the twin's world for that scenario
+/// in-process. Coming down 6 cm from the grasp point, the gripper met what lay in front of the
+/// pillow on its way in: in seeds 2 and 5 it shoved a fold into the pillow, which moved
+/// outward, and the fingers closed on nothing (seen in traced four-pillow runs: drag after
+/// drag, each pushing the pillow 2-3 cm further out, until it was out of reach); in seed 0 the
+/// edge found no path. Coming down 3 cm from it (the default), every one is planned and held.
+/// `cargo test -p edge-controller --release --test tests first_drags -- --nocapture` prints
+/// each.
+#[test]
+fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes_down_near() {
+    use edge_controller::macros::plan;
+    use pillow_protocol::sim::{Placement, Scenario};
+    use pillow_sim::params::PhysicsParams;
+    use pillow_sim::world::GraspEvent;
+    let site = Site::paper_default();
+    let mut ws = fine_workspace(&site);
+    let default_standoff = ws.macros.drag_standoff_m;
+    let standoffs = [0.06, default_standoff];
+    // the twin's own regions for each pillow height, computed once
+    let mut twin_regions: std::collections::HashMap<u64, niryo_one::regions::Regions> =
+        std::collections::HashMap::new();
+    let mut held = [0usize; 2];
+    let mut total = 0;
+    for seed in 0..12u64 {
+        let scenario = Scenario {
+            seed,
+            pillows: 4,
+            kinds: vec![],
+            clutter: 3,
+            placement: Placement::PaperProtocol,
+        };
+        let layout = pillow_sim::scenario::plan(&scenario, &site, &mut |h| {
+            if let Some(r) = twin_regions.get(&h.to_bits()) {
+                return Ok(r.clone());
+            }
+            let r = pillow_sim::scenario::regions_for(&site, h)?;
+            twin_regions.insert(h.to_bits(), r.clone());
+            Ok(r)
+        })
+        .unwrap();
+        for (i, start) in layout.starts.iter().enumerate() {
+            if ws.regions.in_placeable(start.x_m, start.y_m)
+                || !ws.regions.in_accessible(start.x_m, start.y_m)
+            {
+                continue;
+            }
+            total += 1;
+            for (k, standoff) in standoffs.iter().enumerate() {
+                ws.macros.drag_standoff_m = *standoff;
+                let world =
+                    pillow_sim::scenario::build_world(&site, PhysicsParams::default(), &layout, 3, seed);
+                let mut bench = pillow_sim::experiments::Bench {
+                    arm: Arm::ready(ArmConfig::default(), PARK),
+                    world,
+                    events: Vec::new(),
+                };
+                let truth = bench.world.truth()[i].pose;
+                let target = radial_target(&truth, &ws.regions).expect("a target in R_P");
+                let mut pillow = orange(truth);
+                pillow.id = i as u32;
+                let action = Action::PillowDrag(PillowDrag {
+                    pillow,
+                    target,
+                    speed_percent: 40,
+                });
+                let outcome = match plan(&action, PARK, &ws) {
+                    Err(e) => format!("no plan ({e:?})"),
+                    Ok(_) => {
+                        run_on_twin(&mut bench, &action, &ws);
+                        let h = bench.events.iter().any(
+                            |e| matches!(e, GraspEvent::Pinched { pillow_id } if *pillow_id == i as u32),
+                        );
+                        held[k] += usize::from(h);
+                        format!("{:?}", bench.events)
+                    }
+                };
+                eprintln!("seed {seed} pillow {i}, standoff {standoff:.2} m: {outcome}");
+            }
+        }
+    }
+    eprintln!(
+        "{total} first drags; held at 6 cm: {}; at the default: {}",
+        held[0], held[1]
+    );
+    assert!(total >= 20, "{total} first drags");
+    assert_eq!(held[1], total, "the default holds every one");
+    assert!(
+        held[0] < total,
+        "6 cm: {} of {total} (the case this guards)",
+        held[0]
+    );
+}

@@ -1027,7 +1027,11 @@ fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<Be
                 goal.y_m + shift * ay / n,
                 goal.theta_rad,
             );
-            if regions.in_placeable(to.x_m, to.y_m) {
+            // a cell inside the announced outline: the hello's R_P is the edge's grid
+            // simplified by half a cell, and the edge checks the grid (seen on the twin: a
+            // point 1.5 cm from a goal by R_P's side was inside the outline and refused by the
+            // edge, three times)
+            if placeable_within(regions, to.x_m, to.y_m, regions.resolution_m) {
                 to
             } else {
                 *goal
@@ -2383,6 +2387,12 @@ mod tests {
             assert_eq!(a.theta_rad, g.theta_rad);
         }
         assert_eq!(aimed[2], goals[2]);
+        // a goal by R_P's side whose aimed point would come within a cell of it: the goal
+        // itself (the edge checks a grid the outline simplifies by half a cell)
+        let by_side = [BedPose::new(0.30, -0.28, 0.0), BedPose::new(0.30, -0.16, 0.0)];
+        let aimed_by_side = spread_goals(&by_side, &r, &p);
+        assert_eq!(aimed_by_side[0], by_side[0], "{aimed_by_side:?}");
+        assert!(aimed_by_side[1].y_m > by_side[1].y_m + 0.01, "{aimed_by_side:?}");
         // the Move of a pillow in R_P goes to the aimed point, not the goal
         let mover = est(0, 0.26, 0.20, 0.0);
         let far = est(1, 0.30, -0.26, 0.0);
