@@ -309,7 +309,7 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
 #[test]
 fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes_down_near() {
     use edge_controller::macros::plan;
-    use pillow_protocol::sim::{Placement, Scenario};
+    use pillow_protocol::sim::Scenario;
     use pillow_sim::params::PhysicsParams;
     use pillow_sim::world::GraspEvent;
     let site = Site::paper_default();
@@ -322,13 +322,7 @@ fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes
     let mut held = [0usize; 2];
     let mut total = 0;
     for seed in 0..12u64 {
-        let scenario = Scenario {
-            seed,
-            pillows: 4,
-            kinds: vec![],
-            clutter: 3,
-            placement: Placement::PaperProtocol,
-        };
+        let scenario = Scenario::paper_protocol(seed, 4, 3);
         let layout = pillow_sim::scenario::plan(&scenario, &site, &mut |h| {
             if let Some(r) = twin_regions.get(&h.to_bits()) {
                 return Ok(r.clone());

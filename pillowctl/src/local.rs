@@ -17,7 +17,7 @@ use pillow_protocol::geometry::BedPose;
 use pillow_protocol::keys::RobotId;
 use pillow_protocol::node::{Node, ZenohArgs};
 use pillow_protocol::operator::{PillowOutcome, TaskProgress, TaskReply, TaskState};
-use pillow_protocol::sim::{Placement, Scenario, Truth};
+use pillow_protocol::sim::{Scenario, Truth};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -121,13 +121,7 @@ impl RunRecord {
 
 /// The scenario of run `index`.
 pub fn scenario(seed: u64, pillows: u8, clutter: u8) -> Scenario {
-    Scenario {
-        seed,
-        pillows,
-        kinds: vec![],
-        clutter,
-        placement: Placement::PaperProtocol,
-    }
+    Scenario::paper_protocol(seed, pillows, clutter)
 }
 
 /// Resets the twin, runs the task on the drawn goals and scores the truth.

@@ -66,6 +66,20 @@ pub struct Scenario {
     pub placement: Placement,
 }
 
+impl Scenario {
+    /// The paper's protocol (starts uniform over R_A, goals in R_P) with the paper's orange and
+    /// green pillows: what `pillowctl bench` resets the twin with.
+    pub fn paper_protocol(seed: u64, pillows: u8, clutter: u8) -> Scenario {
+        Scenario {
+            seed,
+            pillows,
+            kinds: vec![],
+            clutter,
+            placement: Placement::PaperProtocol,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimReset {
     pub scenario: Scenario,

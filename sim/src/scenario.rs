@@ -404,13 +404,7 @@ mod tests {
     #[test]
     fn paper_protocol_is_seeded_and_respects_regions() {
         let site = Site::paper_default();
-        let scenario = Scenario {
-            seed: 7,
-            pillows: 2,
-            kinds: vec![],
-            clutter: 0,
-            placement: Placement::PaperProtocol,
-        };
+        let scenario = Scenario::paper_protocol(7, 2, 0);
         let a = plan(&scenario, &site, &mut regions(&site)).unwrap();
         let b = plan(&scenario, &site, &mut regions(&site)).unwrap();
         assert_eq!(a, b);
@@ -440,13 +434,7 @@ mod tests {
         let site = Site::paper_default();
         let r = regions_for(&site, 0.065).unwrap();
         for seed in 0..4 {
-            let scenario = Scenario {
-                seed,
-                pillows: 4,
-                kinds: vec![],
-                clutter: 3,
-                placement: Placement::PaperProtocol,
-            };
+            let scenario = Scenario::paper_protocol(seed, 4, 3);
             let l =
                 plan(&scenario, &site, &mut regions(&site)).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
             assert_eq!((l.starts.len(), l.goals.len()), (4, 4));
