@@ -13,12 +13,11 @@
 //! - **Pillow Drag** ([`Action::PillowDrag`]): open, come down beside the pillow on the robot's
 //!   side (3 cm from the grasp point), reach the middle of an edge that faces the robot square
 //!   to that edge (or, if no such approach is reachable, along the line from the robot base
-//!   through the centre),
-//!   horizontally or tilted (the first of `side_pitches_rad` that works), close on the side
-//!   fabric ~1.25 cm inside that edge at mid-height, pull so the centre moves to the target at
-//!   constant height and orientation, open, retreat, park. (Reaching in along the base line
-//!   from the pillow's *extent* on that line put the fingers outside an oblique pillow's
-//!   outline: they closed on nothing.)
+//!   through the centre), horizontally or tilted (the first of `side_pitches_rad` that works),
+//!   close on the side fabric ~1.25 cm inside that edge at mid-height, pull so the centre moves
+//!   to the target at constant height and orientation, open, retreat, park. (Reaching in along
+//!   the base line from the pillow's *extent* on that line put the fingers outside an oblique
+//!   pillow's outline: they closed on nothing.)
 //! - **Point move**: the gripper's grasp point (the marker) to a point above the bed, pointing
 //!   down; it *stays* there so the camera can see the marker (calibration); Park afterwards.
 //! - **Park**: the arm leaning back with the forearm up, out of the camera's view of the bed.

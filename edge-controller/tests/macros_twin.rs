@@ -316,21 +316,16 @@ fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes
     let mut ws = fine_workspace(&site);
     let default_standoff = ws.macros.drag_standoff_m;
     let standoffs = [0.06, default_standoff];
-    // the twin's own regions for each pillow height, computed once
-    let mut twin_regions: std::collections::HashMap<u64, niryo_one::regions::Regions> =
-        std::collections::HashMap::new();
+    let mut twin_regions = std::collections::HashMap::new();
     let mut held = [0usize; 2];
     let mut total = 0;
     for seed in 0..12u64 {
         let scenario = Scenario::paper_protocol(seed, 4, 3);
-        let layout = pillow_sim::scenario::plan(&scenario, &site, &mut |h| {
-            if let Some(r) = twin_regions.get(&h.to_bits()) {
-                return Ok(r.clone());
-            }
-            let r = pillow_sim::scenario::regions_for(&site, h)?;
-            twin_regions.insert(h.to_bits(), r.clone());
-            Ok(r)
-        })
+        let layout = pillow_sim::scenario::plan(
+            &scenario,
+            &site,
+            &mut pillow_sim::scenario::regions_cached(&site, &mut twin_regions),
+        )
         .unwrap();
         for (i, start) in layout.starts.iter().enumerate() {
             if ws.regions.in_placeable(start.x_m, start.y_m)

@@ -5,7 +5,7 @@
 
 use crate::camera::{CameraTwin, pose3_from_iso, scene_meshes};
 use crate::params::PhysicsParams;
-use crate::scenario::{Layout, ScenarioError, build_world, plan, regions_for};
+use crate::scenario::{Layout, build_world, plan, regions_cached};
 use crate::twin::Twin;
 use niryo_one::regions::Regions;
 use pillow_protocol::camera::{CaptureRequest, DepthEncoding, RgbdFrame};
@@ -90,14 +90,7 @@ impl TwinServices {
     pub fn reset(&self, request: &SimReset) -> SimResetReply {
         let site = self.twin.with(|s| s.site.clone());
         let mut cache = self.regions.lock().unwrap_or_else(|p| p.into_inner());
-        let mut regions = |h: f64| -> Result<Regions, ScenarioError> {
-            if let Some(r) = cache.get(&h.to_bits()) {
-                return Ok(r.clone());
-            }
-            let r = regions_for(&site, h)?;
-            cache.insert(h.to_bits(), r.clone());
-            Ok(r)
-        };
+        let mut regions = regions_cached(&site, &mut cache);
         let layout: Layout = match plan(&request.scenario, &site, &mut regions) {
             Ok(l) => l,
             Err(e) => {

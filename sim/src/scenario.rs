@@ -12,6 +12,7 @@ use pillow_protocol::sim::{PillowKind, Placement, Scenario};
 use pillow_protocol::site::{Bed, Site};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
 
 /// Gap kept between pillow footprints, and between a footprint and the bed's edge.
@@ -51,6 +52,22 @@ pub fn regions_for(site: &Site, pillow_height_m: f64) -> Result<Regions, Scenari
     };
     compute_regions(&BedGeometry::from(&site.bed), &params)
         .map_err(|e| err("kinds.size.height_m", e.to_string()))
+}
+
+/// [`regions_for`] through `cache`, keyed by the height's bits: each height is computed once
+/// (a fraction of a second per height at 1 cm). The `regions_by_height` argument of [`plan`].
+pub fn regions_cached<'a>(
+    site: &'a Site,
+    cache: &'a mut HashMap<u64, Regions>,
+) -> impl FnMut(f64) -> Result<Regions, ScenarioError> + 'a {
+    move |h| {
+        if let Some(r) = cache.get(&h.to_bits()) {
+            return Ok(r.clone());
+        }
+        let r = regions_for(site, h)?;
+        cache.insert(h.to_bits(), r.clone());
+        Ok(r)
+    }
 }
 
 /// Corners of a pillow footprint.
