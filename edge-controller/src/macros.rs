@@ -34,7 +34,7 @@ use nalgebra::{Point3, Rotation3, Vector3};
 use niryo_one::kinematics::{JointLimits, Joints, forward, ik_grasp, side_rotation, top_down_rotation};
 use niryo_one::tool::Tool;
 use pillow_protocol::edge_to_host::RejectReason;
-use pillow_protocol::geometry::{BedPose, PillowSize, half_turn_difference_rad};
+use pillow_protocol::geometry::{BedPose, half_turn_difference_rad};
 use pillow_protocol::host_to_edge::{Action, PillowDrag, PillowMove, PointMove};
 use pillow_protocol::site::Bed;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_8, PI};
@@ -519,42 +519,6 @@ struct DragWaypoints {
     retreat: Joints,
 }
 
-/// Where a side grasp for a drag can reach the pillow: the approach direction (yaw, robot
-/// frame) and the grasp point ~`inset` inside the edge it crosses, at the grasp height. First
-/// the middle of each edge that faces the robot, approached square to that edge (the fingers,
-/// closing along it, gather fabric over their whole width); last the line from the robot base
-/// through the centre, reaching in from where it crosses the pillow's outline. Nearest to the
-/// robot's line first.
-fn drag_approaches(c: &BedPose, size: &PillowSize, inset_m: f64) -> Vec<(f64, f64, f64)> {
-    let (ux, uy) = niryo_one::regions::away_from_base(c.x_m, c.y_m);
-    let (s, co) = c.theta_rad.sin_cos();
-    // the outward normals of the four edges and their distance from the centre
-    let edges = [
-        ((co, s), size.length_m / 2.0),
-        ((-co, -s), size.length_m / 2.0),
-        ((-s, co), size.width_m / 2.0),
-        ((s, -co), size.width_m / 2.0),
-    ];
-    let mut facing: Vec<(f64, (f64, f64), f64)> = edges
-        .iter()
-        .map(|&(n, half)| (-(n.0 * ux + n.1 * uy), n, half))
-        .filter(|(towards_robot, _, _)| *towards_robot > 0.25)
-        .collect();
-    facing.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let mut out: Vec<(f64, f64, f64)> = facing
-        .into_iter()
-        .map(|(_, n, half)| {
-            let reach = (half - inset_m).max(0.0);
-            ((-n.1).atan2(-n.0), c.x_m + n.0 * reach, c.y_m + n.1 * reach)
-        })
-        .collect();
-    // along the robot's line: the ray from the centre towards the base leaves the outline here
-    let exit = niryo_one::regions::base_line_exit_m(c.theta_rad, size.length_m, size.width_m, ux, uy);
-    let reach = (exit - inset_m).max(0.0);
-    out.push((uy.atan2(ux), c.x_m - ux * reach, c.y_m - uy * reach));
-    out
-}
-
 fn plan_pillow_drag(d: &PillowDrag, current: Joints, ws: &Workspace) -> Result<Plan, RejectReason> {
     let mp = &ws.macros;
     let c = d.pillow.pose;
@@ -568,7 +532,20 @@ fn plan_pillow_drag(d: &PillowDrag, current: Joints, ws: &Workspace) -> Result<P
     b.lift_if_below(ws.safety.bed_clearance_m)?;
     b.push_gripper("open the gripper", GripperAction::Open);
     let mut last_error = None;
-    for (approach_yaw, gx, gy) in drag_approaches(&c, &size, mp.drag_edge_inset_m) {
+    let approaches = niryo_one::regions::drag_approaches(
+        [c.x_m, c.y_m],
+        c.theta_rad,
+        size.length_m,
+        size.width_m,
+        mp.drag_edge_inset_m,
+        d.grasp_shift_m,
+    );
+    for niryo_one::regions::DragApproach {
+        yaw_rad: approach_yaw,
+        grasp_m: [gx, gy],
+        ..
+    } in approaches
+    {
         let (ux, uy) = (approach_yaw.cos(), approach_yaw.sin());
         let beside = Point3::new(gx - ux * standoff, gy - uy * standoff, z);
         let above = Point3::new(beside.x, beside.y, z + mp.approach_clearance_m);

@@ -180,6 +180,13 @@ pub fn check_action(action: &Action, ws: &Workspace) -> Result<(), RejectReason>
         Action::PillowDrag(d) => {
             check_pillow(&d.pillow)?;
             finite_pose("target", &d.target)?;
+            let half = d.pillow.size.length_m.max(d.pillow.size.width_m) / 2.0;
+            if !(d.grasp_shift_m.is_finite() && d.grasp_shift_m.abs() <= half) {
+                return Err(invalid(format!(
+                    "grasp_shift_m {} is not along the pillow's edge (at most {half} m)",
+                    d.grasp_shift_m
+                )));
+            }
             check_speed(d.speed_percent, ws.safety.speed_cap_percent)?;
             let (c, t) = (&d.pillow.pose, &d.target);
             // R_A's rule grasps 5.25 cm in from the centre along the line to the base; the

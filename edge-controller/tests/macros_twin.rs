@@ -111,6 +111,7 @@ async fn pillow_drag_on_the_twin_lands_within_epsilon() {
             Action::PillowDrag(PillowDrag {
                 pillow: orange(truth),
                 target,
+                grasp_shift_m: 0.0,
                 speed_percent: 40,
             })
         },
@@ -212,6 +213,7 @@ fn drag_sweep_over_the_accessible_region_lands_within_epsilon() {
                 let action = Action::PillowDrag(PillowDrag {
                     pillow: orange(truth),
                     target,
+                    grasp_shift_m: 0.0,
                     speed_percent: 40,
                 });
                 let end = run_on_twin(&mut bench, &action, &ws);
@@ -269,6 +271,7 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
         let turned = Action::PillowDrag(PillowDrag {
             pillow: orange(BedPose::new(x, y, bearing + std::f64::consts::FRAC_PI_2)),
             target,
+            grasp_shift_m: 0.0,
             speed_percent: 40,
         });
         match check_action(&turned, &ws) {
@@ -282,6 +285,7 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
         let action = Action::PillowDrag(PillowDrag {
             pillow: orange(truth),
             target,
+            grasp_shift_m: 0.0,
             speed_percent: 40,
         });
         check_action(&action, &ws).unwrap_or_else(|e| panic!("{truth:?}: {e:?}"));
@@ -350,6 +354,7 @@ fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes
                 let action = Action::PillowDrag(PillowDrag {
                     pillow,
                     target,
+                    grasp_shift_m: 0.0,
                     speed_percent: 40,
                 });
                 let outcome = match plan(&action, PARK, &ws) {
@@ -378,4 +383,146 @@ fn the_first_drags_of_cluttered_scenes_hold_their_pillow_where_the_gripper_comes
         "6 cm: {} of {total} (the case this guards)",
         held[0]
     );
+}
+
+/// Seed 137 of the four-pillow set, replayed in-process on the twin's world for that scenario:
+/// the commands the host sent before its drag of the pillow beyond R_P (a traced run), then
+/// that drag. Earlier slides had left a blanket fold heaped against the middle of the pillow's
+/// near side: grasping there, the gripper shoves the fold into the pillow and closes on nothing,
+/// pushing it 2 cm further out (in the traced run, three drags in a row, until it left R_A);
+/// moved 4 or 6 cm along the side (where the host's height map showed nothing raised:
+/// `clutter::drag_landing`), the drag holds it and brings it within ε of its target.
+/// `cargo test -p edge-controller --release --test tests heaped_fold -- --nocapture` prints each.
+#[test]
+fn a_drag_moved_along_its_side_clear_of_a_heaped_fold_holds_the_pillow_the_middle_does_not() {
+    use edge_controller::macros::plan;
+    use pillow_protocol::sim::Scenario;
+    use pillow_sim::params::PhysicsParams;
+    use pillow_sim::world::GraspEvent;
+    let site = Site::paper_default();
+    let ws = fine_workspace(&site);
+    let seed = 137;
+    let layout = pillow_sim::scenario::plan(
+        &Scenario::paper_protocol(seed, 4, 3),
+        &site,
+        &mut pillow_sim::scenario::regions_cached(&site, &mut std::collections::HashMap::new()),
+    )
+    .unwrap();
+    // kind, host id, [pose x, y, θ, length, width, height, target x, y, θ], grasp offset
+    let before: [(&str, u32, [f64; 9], [f64; 2]); 4] = [
+        (
+            "D",
+            1,
+            [
+                0.4910, -0.1723, 0.4424, 0.2020, 0.1332, 0.0758, 0.3095, -0.2226, 0.4424,
+            ],
+            [0.0000, 0.0000],
+        ),
+        (
+            "M",
+            1,
+            [
+                0.3127, -0.2205, 0.4424, 0.2019, 0.1294, 0.0761, 0.2648, -0.3112, -0.0269,
+            ],
+            [0.0000, 0.0000],
+        ),
+        (
+            "M",
+            0,
+            [
+                0.3965, -0.0218, 0.0768, 0.1948, 0.1278, 0.0661, 0.2875, -0.1362, 0.0012,
+            ],
+            [0.0000, 0.0000],
+        ),
+        (
+            "M",
+            2,
+            [
+                0.2879, 0.1579, -1.3648, 0.1987, 0.1280, 0.0664, 0.1867, 0.0664, -1.4780,
+            ],
+            [0.0000, 0.0000],
+        ),
+    ];
+    let pillow = |id: u32, v: &[f64]| {
+        let mut p = orange(BedPose::new(v[0], v[1], v[2]));
+        p.id = id;
+        p.size = PillowSize {
+            length_m: v[3],
+            width_m: v[4],
+            height_m: v[5],
+        };
+        p
+    };
+    let drag = |shift: f64| {
+        let v = [
+            0.4666, 0.2447, 0.7266, 0.2011, 0.1310, 0.0761, 0.3737, 0.0751, 0.7266,
+        ];
+        PillowDrag {
+            pillow: pillow(3, &v),
+            target: BedPose::new(v[6], v[7], v[8]),
+            grasp_shift_m: shift,
+            speed_percent: 40,
+        }
+    };
+    for shift in [0.0, 0.04, 0.06] {
+        let mut bench = pillow_sim::experiments::Bench {
+            arm: Arm::ready(ArmConfig::default(), PARK),
+            world: pillow_sim::scenario::build_world(&site, PhysicsParams::default(), &layout, 3, seed),
+            events: Vec::new(),
+        };
+        for (kind, id, v, offset) in &before {
+            let target = BedPose::new(v[6], v[7], v[8]);
+            let action = if *kind == "D" {
+                Action::PillowDrag(PillowDrag {
+                    pillow: pillow(*id, v),
+                    target,
+                    grasp_shift_m: 0.0,
+                    speed_percent: 40,
+                })
+            } else {
+                Action::PillowMove(PillowMove {
+                    pillow: pillow(*id, v),
+                    target,
+                    grasp_offset_m: *offset,
+                    via: None,
+                    speed_percent: 40,
+                })
+            };
+            plan(&action, PARK, &ws).unwrap();
+            run_on_twin(&mut bench, &action, &ws);
+        }
+        // the pillow the drag is for: the twin's nearest to the host's estimate
+        let d = drag(shift);
+        let truth = bench.world.truth();
+        let mine = truth
+            .iter()
+            .min_by(|a, b| {
+                a.pose
+                    .distance_m(&d.pillow.pose)
+                    .total_cmp(&b.pose.distance_m(&d.pillow.pose))
+            })
+            .unwrap()
+            .pillow_id;
+        bench.events.clear();
+        run_on_twin(&mut bench, &Action::PillowDrag(d), &ws);
+        let held = bench
+            .events
+            .iter()
+            .any(|e| matches!(e, GraspEvent::Pinched { pillow_id } if *pillow_id == mine));
+        let end = bench.world.truth()[mine as usize].pose;
+        let off = end.distance_m(&d.target);
+        eprintln!(
+            "shift {shift}: held {held}, {:.1} cm from the target ({:?})",
+            100.0 * off,
+            bench.events
+        );
+        if shift == 0.0 {
+            assert!(
+                !held && end.x_m.hypot(end.y_m) > d.pillow.pose.x_m.hypot(d.pillow.pose.y_m),
+                "the middle's grasp held beside the heaped fold"
+            );
+        } else {
+            assert!(held && off < 0.037, "moved {shift}: held {held}, {off:.3} m off");
+        }
+    }
 }

@@ -714,6 +714,98 @@ pub const DRAG_GRASP_OFFSET_M: f64 = -0.0525;
 /// a pillow 13 cm wide whose long side faces the robot).
 pub const DRAG_EDGE_INSET_M: f64 = 0.0125;
 
+/// A drag's side grasp keeps this far from the corners of the edge it grasps, however far
+/// along that edge it is asked to move ([`drag_approaches`]).
+pub const DRAG_CORNER_CLEARANCE_M: f64 = 0.03;
+
+/// One way a drag's side grasp can reach a pillow ([`drag_approaches`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragApproach {
+    /// The direction the gripper reaches in (robot frame, rad).
+    pub yaw_rad: f64,
+    /// The grasp point on the bed plane (robot frame, m).
+    pub grasp_m: [f64; 2],
+    /// Square to an edge facing the robot (the grasp can move along that edge); `false`: the
+    /// last resort along the line from the base.
+    pub square: bool,
+}
+
+/// Where a side grasp for a drag can reach a pillow centred at `(x, y)` (yaw `theta_rad`,
+/// `length_m` × `width_m`), best first: the grasp point `inset_m` inside the edge it crosses.
+/// First each edge that faces the robot, approached square to it, at its middle moved `shift_m`
+/// along it (positive: anticlockwise round the pillow seen from above; at most to
+/// [`DRAG_CORNER_CLEARANCE_M`] from a corner) — the fingers, closing along the edge, gather
+/// fabric over their whole width; the edges nearest to the robot's line first. Last the line
+/// from the robot base through the centre, moved `shift_m` across itself (anticlockwise round
+/// the pillow, as far as keeps the corner clearance inside the outline), reaching in from where
+/// it crosses the outline.
+pub fn drag_approaches(
+    centre_in_robot_m: [f64; 2],
+    theta_rad: f64,
+    length_m: f64,
+    width_m: f64,
+    inset_m: f64,
+    shift_m: f64,
+) -> Vec<DragApproach> {
+    let [x, y] = centre_in_robot_m;
+    let (ux, uy) = away_from_base(x, y);
+    let (s, co) = theta_rad.sin_cos();
+    // each edge's outward normal, its distance from the centre and its half-length
+    let edges = [
+        ((co, s), length_m / 2.0, width_m / 2.0),
+        ((-co, -s), length_m / 2.0, width_m / 2.0),
+        ((-s, co), width_m / 2.0, length_m / 2.0),
+        ((s, -co), width_m / 2.0, length_m / 2.0),
+    ];
+    let mut facing: Vec<(f64, (f64, f64), f64, f64)> = edges
+        .iter()
+        .map(|&(n, half, along)| (-(n.0 * ux + n.1 * uy), n, half, along))
+        .filter(|(towards_robot, _, _, _)| *towards_robot > 0.25)
+        .collect();
+    facing.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut out: Vec<DragApproach> = facing
+        .into_iter()
+        .map(|(_, n, half, along)| {
+            let reach = (half - inset_m).max(0.0);
+            let limit = (along - DRAG_CORNER_CLEARANCE_M).max(0.0);
+            let t = shift_m.clamp(-limit, limit);
+            DragApproach {
+                yaw_rad: (-n.1).atan2(-n.0),
+                grasp_m: [x + n.0 * reach - n.1 * t, y + n.1 * reach + n.0 * t],
+                square: true,
+            }
+        })
+        .collect();
+    // along the robot's line, moved across it ((uy, −ux): anticlockwise seen from the base);
+    // the ray's start stays the corner clearance inside the outline along both axes
+    let (tx, ty) = (uy, -ux);
+    let (a, b) = (co * tx + s * ty, -s * tx + co * ty);
+    let room = |half: f64, d: f64| {
+        if d.abs() > 1e-9 {
+            (half - DRAG_CORNER_CLEARANCE_M).max(0.0) / d.abs()
+        } else {
+            f64::INFINITY
+        }
+    };
+    let limit = room(length_m / 2.0, a).min(room(width_m / 2.0, b));
+    let t = shift_m.clamp(-limit, limit);
+    // where the ray from the moved point towards the base leaves the outline
+    let (qx, qy) = (a * t, b * t);
+    let (dx, dy) = (-(co * ux + s * uy), -(-s * ux + co * uy));
+    let exit = [(length_m / 2.0, qx, dx), (width_m / 2.0, qy, dy)]
+        .iter()
+        .filter(|(_, _, d)| d.abs() > 1e-9)
+        .map(|(half, q, d)| (half * d.signum() - q) / d)
+        .fold(f64::INFINITY, f64::min);
+    let reach = (exit - inset_m).max(0.0);
+    out.push(DragApproach {
+        yaw_rad: uy.atan2(ux),
+        grasp_m: [x + tx * t - ux * reach, y + ty * t - uy * reach],
+        square: false,
+    });
+    out
+}
+
 /// How far from a pillow's centre the line from the centre towards the robot base leaves the
 /// pillow's outline, a `length_m` × `width_m` rectangle at yaw `theta_rad`; `(ux, uy)` is the
 /// unit vector from the base through the centre.
@@ -1055,6 +1147,42 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(err, RegionError::UnknownGraspPoint(Tool::VacuumPump1));
+    }
+
+    #[test]
+    fn a_drag_grasp_moves_along_its_edge_and_keeps_clear_of_the_corners() {
+        let (l, w, inset) = (0.20, 0.13, DRAG_EDGE_INSET_M);
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-9;
+        // a pillow on the x axis, its long side facing the base: one edge faces the robot
+        let c = [0.45, 0.0];
+        let theta = std::f64::consts::FRAC_PI_2;
+        let middle = drag_approaches(c, theta, l, w, inset, 0.0);
+        assert_eq!(middle.len(), 2, "{middle:?}");
+        assert!(middle[0].square && !middle[1].square);
+        // square to the near long side, reaching away from the base, 1.25 cm inside it
+        assert!(middle[0].yaw_rad.abs() < 1e-9);
+        assert!(
+            close(middle[0].grasp_m, [0.45 - 0.065 + inset, 0.0]),
+            "{middle:?}"
+        );
+        // the line from the base crosses the same side there
+        assert!(close(middle[1].grasp_m, middle[0].grasp_m), "{middle:?}");
+        // moved 6 cm anticlockwise (seen from above, on the side facing the base: towards -y)
+        let moved = drag_approaches(c, theta, l, w, inset, 0.06);
+        assert!(
+            close(moved[0].grasp_m, [0.45 - 0.065 + inset, -0.06]),
+            "{moved:?}"
+        );
+        assert!(
+            close(moved[1].grasp_m, [0.45 - 0.065 + inset, -0.06]),
+            "{moved:?}"
+        );
+        let back = drag_approaches(c, theta, l, w, inset, -0.06);
+        assert!(close(back[0].grasp_m, [0.45 - 0.065 + inset, 0.06]), "{back:?}");
+        // never nearer a corner than the clearance: 10 cm half-length, 7 cm at most
+        let far = drag_approaches(c, theta, l, w, inset, 0.5);
+        assert!(close(far[0].grasp_m, [0.45 - 0.065 + inset, -0.07]), "{far:?}");
+        assert!(close(far[1].grasp_m, [0.45 - 0.065 + inset, -0.07]), "{far:?}");
     }
 
     #[test]

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// First two bytes of every message.
 pub const MAGIC: [u8; 2] = *b"PW";
 /// Bumped by every change to the layout of any message (see `docs/protocol.md`).
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 /// Magic, version, kind, body length, checksum.
 pub const HEADER_LEN: usize = 2 + 2 + 1 + 4 + 4;
 /// Cap on the body of any control message (commands, status, hello, tasks, ...).

@@ -64,12 +64,18 @@ pub struct PillowMove {
     pub speed_percent: u8,
 }
 
-/// Side grasp at the far edge, pull the pillow towards the robot so its centre ends at `target`.
+/// Side grasp at the edge facing the robot, pull the pillow towards the robot so its centre
+/// ends at `target`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PillowDrag {
     pub pillow: PillowRef,
     /// Where the pillow's centre should end (inside the placeable region).
     pub target: BedPose,
+    /// How far along the grasped edge the side grasp moves from the edge's middle, m
+    /// (positive: anticlockwise round the pillow seen from above; the edge keeps it 3 cm from
+    /// the corners; a grasp along the line from the base moves across that line). Zero is the
+    /// paper's grasp at the middle.
+    pub grasp_shift_m: f64,
     pub speed_percent: u8,
 }
 

@@ -116,6 +116,7 @@ impl G {
             3 => Action::PillowDrag(PillowDrag {
                 pillow: self.pillow_ref(),
                 target: self.pose(),
+                grasp_shift_m: self.f(),
                 speed_percent: self.u(255) as u8,
             }),
             4 => Action::PointMove(PointMove {

@@ -21,6 +21,19 @@ fn host() -> HostId {
     HostId::new("host-a").unwrap()
 }
 
+/// A 20 × 13 × 6.5 cm pillow.
+fn orange(id: u32, pose: BedPose) -> PillowRef {
+    PillowRef {
+        id,
+        pose,
+        size: PillowSize {
+            length_m: 0.2,
+            width_m: 0.13,
+            height_m: 0.065,
+        },
+    }
+}
+
 #[test]
 fn command_pillow_move() {
     let m = Command {
@@ -28,15 +41,7 @@ fn command_pillow_move() {
         sequence: 7,
         ttl_ms: 2000,
         action: Action::PillowMove(PillowMove {
-            pillow: PillowRef {
-                id: 1,
-                pose: BedPose::new(0.30, -0.10, 0.5),
-                size: PillowSize {
-                    length_m: 0.2,
-                    width_m: 0.13,
-                    height_m: 0.065,
-                },
-            },
+            pillow: orange(1, BedPose::new(0.30, -0.10, 0.5)),
             target: BedPose::new(0.25, 0.05, -0.25),
             grasp_offset_m: [0.0, 0.0],
             via: None,
@@ -44,6 +49,22 @@ fn command_pillow_move() {
         }),
     };
     insta::assert_snapshot!("command_pillow_move", hex(&encode(&m).unwrap()));
+}
+
+#[test]
+fn command_pillow_drag() {
+    let m = Command {
+        sender: host(),
+        sequence: 8,
+        ttl_ms: 2000,
+        action: Action::PillowDrag(PillowDrag {
+            pillow: orange(2, BedPose::new(0.47, 0.0, 1.5)),
+            target: BedPose::new(0.35, 0.0, 1.5),
+            grasp_shift_m: 0.06,
+            speed_percent: 40,
+        }),
+    };
+    insta::assert_snapshot!("command_pillow_drag", hex(&encode(&m).unwrap()));
 }
 
 #[test]

@@ -138,6 +138,144 @@ pub fn clutter_of(overhead: &Overhead, pillows: &[Estimate], params: &ClutterPar
     blobs
 }
 
+/// Where a drag's gripper comes down: the shifts along the grasped edge tried, nearest the
+/// middle first, and the patch in front of the edge that must be clear.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandingParams {
+    pub shifts_m: Vec<f64>,
+    /// The patch starts this far outside the edge and ends this far (the gripper comes down
+    /// 1.75 cm outside it and reaches in)...
+    pub from_edge_m: f64,
+    pub to_edge_m: f64,
+    /// ...and is this wide either side of the grasp point along the edge (the fingers 1.2 cm,
+    /// and the estimate's error).
+    pub half_width_m: f64,
+    /// A patch whose raised cells (this share of them, highest first) stand this high is
+    /// obstructed (a flat fold of blanket is 0.8 cm: not; a fold draped over the pillow's edge
+    /// down to the bed: 3-7 cm)...
+    pub top_share: f64,
+    pub obstructed_m: f64,
+    /// ...and another shift is taken when its patch is not obstructed and this much lower.
+    pub better_by_m: f64,
+}
+
+impl Default for LandingParams {
+    fn default() -> LandingParams {
+        LandingParams {
+            shifts_m: vec![0.0, 0.04, -0.04, 0.06, -0.06],
+            from_edge_m: 0.005,
+            to_edge_m: 0.035,
+            half_width_m: 0.02,
+            top_share: 0.1,
+            obstructed_m: 0.015,
+            better_by_m: 0.01,
+        }
+    }
+}
+
+/// How high what lies in front of `pillow`'s edge stands where a drag's gripper comes down
+/// with the grasp moved `shift_m` along the edge: the height (above the bed top) that
+/// [`LandingParams::top_share`] of the patch's cells reach, the highest over every approach
+/// the edge may take ([`niryo_one::regions::drag_approaches`]: it takes the first its arm can
+/// reach). `None` where no patch has readings.
+pub fn landing_height_m(
+    overhead: &Overhead,
+    pillow: &pillow_protocol::host_to_edge::PillowRef,
+    inset_m: f64,
+    shift_m: f64,
+    params: &LandingParams,
+) -> Option<f64> {
+    let p = &pillow.pose;
+    let grid = &overhead.grid;
+    let step = grid.resolution_m;
+    niryo_one::regions::drag_approaches(
+        [p.x_m, p.y_m],
+        p.theta_rad,
+        pillow.size.length_m,
+        pillow.size.width_m,
+        inset_m,
+        shift_m,
+    )
+    .iter()
+    .filter_map(|a| {
+        // the approach direction; the patch lies behind the grasp point, across it
+        let (ux, uy) = (a.yaw_rad.cos(), a.yaw_rad.sin());
+        let [gx, gy] = a.grasp_m;
+        let mut heights: Vec<f32> = Vec::new();
+        let mut back = inset_m + params.from_edge_m;
+        while back <= inset_m + params.to_edge_m + 1e-9 {
+            let mut side = -params.half_width_m;
+            while side <= params.half_width_m + 1e-9 {
+                let (x, y) = (gx - ux * back + uy * side, gy - uy * back - ux * side);
+                let [u, v] = grid.pixel_from_robot(x, y);
+                let (u, v) = (u.round(), v.round());
+                if u >= 0.0 && v >= 0.0 && (u as usize) < grid.width_px && (v as usize) < grid.height_px {
+                    heights.extend(overhead.height_at(u as usize, v as usize));
+                }
+                side += step;
+            }
+            back += step;
+        }
+        if heights.is_empty() {
+            return None;
+        }
+        heights.sort_by(|a, b| b.total_cmp(a));
+        let k = ((heights.len() as f64 * params.top_share) as usize).min(heights.len() - 1);
+        Some(f64::from(heights[k]))
+    })
+    .reduce(f64::max)
+}
+
+/// Where a drag's side grasp comes down ([`drag_landing`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Landing {
+    /// The grasp's shift along the edge ([`pillow_protocol::host_to_edge::PillowDrag::grasp_shift_m`]).
+    pub shift_m: f64,
+    /// Each shift tried with its patch's height ([`landing_height_m`]); only the middle's
+    /// when that is clear.
+    pub heights_m: Vec<(f64, Option<f64>)>,
+}
+
+/// Where along its grasped edge a drag of `pillow` should grasp: the edge's middle (0), unless
+/// something stands raised in front of it there ([`LandingParams::obstructed_m`]) and the
+/// patch in front of another of [`LandingParams::shifts_m`] is clear and clearly lower; then
+/// the lowest (the nearest the middle of equals). Seen on the twin: moved to where the patch
+/// was lower but still raised (4.5 cm), the fingers closed on nothing where the middle's grasp
+/// had held. Seen on the twin: a blanket fold draped over the
+/// pillow's edge, where the gripper came down and reached in, was shoved into the pillow, the
+/// fingers closed on nothing and the pillow was pushed 2 cm further out, drag after drag.
+pub fn drag_landing(
+    overhead: &Overhead,
+    pillow: &pillow_protocol::host_to_edge::PillowRef,
+    inset_m: f64,
+    params: &LandingParams,
+) -> Landing {
+    let at = |s: f64| landing_height_m(overhead, pillow, inset_m, s, params);
+    let middle = at(0.0);
+    let mut heights_m = vec![(0.0, middle)];
+    let Some(middle) = middle.filter(|h| *h >= params.obstructed_m) else {
+        return Landing {
+            shift_m: 0.0,
+            heights_m,
+        };
+    };
+    let (mut best, mut lowest) = (0.0, middle);
+    for &s in params.shifts_m.iter().filter(|s| **s != 0.0) {
+        let h = at(s);
+        heights_m.push((s, h));
+        if let Some(h) = h
+            && h + 1e-9 < lowest
+        {
+            (best, lowest) = (s, h);
+        }
+    }
+    let clear = lowest < params.obstructed_m && lowest <= middle - params.better_by_m;
+    Landing {
+        shift_m: if clear { best } else { 0.0 },
+        heights_m,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -204,5 +342,57 @@ mod tests {
         assert!((c[0].height_m - 0.03).abs() < 1e-6);
         // with no pillow estimate, the pillow's raised cells are clutter too
         assert_eq!(clutter_of(&o, &[], &ClutterParams::default()).len(), 2);
+    }
+
+    #[test]
+    fn a_drag_grasps_beside_a_fold_draped_in_front_of_its_edge_and_at_the_middle_otherwise() {
+        // a pillow at (0.45, 0) turned 90°: its long side faces the base, its near edge at x 0.385
+        let mut p = pillow(0.45, 0.0);
+        p.pose.theta_rad = std::f64::consts::FRAC_PI_2;
+        let pillow = pillow_protocol::host_to_edge::PillowRef {
+            id: p.id,
+            pose: p.pose,
+            size: p.size,
+        };
+        let body = (0.45, 0.0, 0.06, 0.07);
+        let inset = niryo_one::regions::DRAG_EDGE_INSET_M;
+        let params = LandingParams::default();
+        // a fold draped over the edge's middle down to the bed, 7 cm wide, 6 cm high
+        let draped = overhead(&[body, (0.37, 0.0, 0.035, 0.06)]);
+        let l = drag_landing(&draped, &pillow, inset, &params);
+        assert_eq!(l.shift_m, 0.06, "{l:?}");
+        assert!(l.heights_m[0].1.is_some_and(|h| (h - 0.06).abs() < 1e-6), "{l:?}");
+        // 4 cm either way the patch still meets the fold's side
+        for s in [0.04, -0.04] {
+            let h = landing_height_m(&draped, &pillow, inset, s, &params).unwrap();
+            assert!((h - 0.06).abs() < 1e-6, "{s}: {h}");
+        }
+        // draped to one side of the middle: the grasp moves the other way
+        let aside = overhead(&[body, (0.37, -0.03, 0.035, 0.06)]);
+        assert_eq!(drag_landing(&aside, &pillow, inset, &params).shift_m, -0.04);
+        // a flat fold (0.8 cm) or nothing in front: the paper's middle, and only it is looked at
+        for o in [overhead(&[body, (0.37, 0.0, 0.035, 0.008)]), overhead(&[body])] {
+            let l = drag_landing(&o, &pillow, inset, &params);
+            assert_eq!(l.shift_m, 0.0, "{l:?}");
+            assert_eq!(l.heights_m.len(), 1, "{l:?}");
+        }
+        // lower beside the middle but still raised: the middle
+        let lower = overhead(&[
+            body,
+            (0.37, 0.0, 0.035, 0.06),
+            (0.37, -0.06, 0.025, 0.03),
+            (0.37, 0.06, 0.025, 0.03),
+        ]);
+        assert_eq!(drag_landing(&lower, &pillow, inset, &params).shift_m, 0.0);
+        // raised everywhere along the edge: no shift is clearly lower, the middle it is
+        let wall = overhead(&[
+            body,
+            (0.37, -0.1, 0.025, 0.06),
+            (0.37, -0.05, 0.025, 0.06),
+            (0.37, 0.0, 0.025, 0.06),
+            (0.37, 0.05, 0.025, 0.06),
+            (0.37, 0.1, 0.025, 0.06),
+        ]);
+        assert_eq!(drag_landing(&wall, &pillow, inset, &params).shift_m, 0.0);
     }
 }

@@ -780,7 +780,8 @@ pub struct Tried {
     /// Not acted on again (unreachable, out of actions).
     pub given_up: Vec<u32>,
     /// The default's own action was tried once (an off-centre grasp, or a drag that ends off
-    /// the paper's line and was refused): the paper's action next time.
+    /// the paper's line or grasps off its edge's middle and was refused): the paper's action
+    /// next time.
     pub no_offset: Vec<u32>,
     /// A centre Move was refused for the arm's kinematics: drag it in first (towards the
     /// base), then move it.
@@ -1221,6 +1222,7 @@ fn action_for(
     Some(Action::PillowDrag(PillowDrag {
         pillow,
         target,
+        grasp_shift_m: 0.0,
         speed_percent: policy.speed_percent,
     }))
 }
@@ -1596,7 +1598,28 @@ pub async fn run_task(
                 "clutter"
             );
         }
-        let (decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
+        let (mut decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
+        if task.strategy == Strategy::Default
+            && let Decision::Act {
+                action: Action::PillowDrag(d),
+                pillow,
+                ..
+            } = &mut decision
+            && !tried.no_offset.contains(pillow)
+        {
+            // default: the gripper comes down where nothing stands raised in front of the edge
+            // (once refused, the paper's grasp at the middle: seen on the twin, a grasp moved
+            // along the edge lay beyond the arm's reach)
+            let landing = crate::clutter::drag_landing(
+                &perceived.overhead,
+                &d.pillow,
+                niryo_one::regions::DRAG_EDGE_INSET_M,
+                &crate::clutter::LandingParams::default(),
+            );
+            d.grasp_shift_m = landing.shift_m;
+            let heights = landing.heights_m;
+            tracing::debug!(iteration, shift_m = d.grasp_shift_m, ?heights, "drag landing");
+        }
         let ends = matches!(decision, Decision::Finished | Decision::Stuck);
         if look_again(estimates.len(), last_seen, most_seen, ends, relooks) {
             relooks += 1;
@@ -1757,8 +1780,8 @@ pub async fn run_task(
                 tracing::warn!("{what} of pillow {pillow} rejected: {reason}");
                 use pillow_protocol::edge_to_host::RejectReason as R;
                 let off_centre = matches!(&shown, Action::PillowMove(m) if m.grasp_offset_m != [0.0, 0.0]);
-                // the default's first drag of a pillow may end off the paper's line: rejected,
-                // the next one is the paper's
+                // the default's first drag of a pillow may end off the paper's line or grasp
+                // off its edge's middle: rejected, the next one is the paper's
                 let first_drag = task.strategy == Strategy::Default
                     && matches!(&shown, Action::PillowDrag(_))
                     && !tried.no_offset.contains(&pillow);
@@ -2884,6 +2907,7 @@ mod tests {
                     size: mover.size,
                 },
                 target,
+                grasp_shift_m: 0.0,
                 speed_percent: 40,
             })
         };

@@ -246,8 +246,9 @@ fn drag_case() -> (BedPose, BedPose) {
     )
 }
 
-#[test]
-fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
+/// The Pillow Drag of [`drag_case`] with its grasp moved `shift_m` along the edge, checked and
+/// planned from the park pose (the plan checked too).
+fn checked_drag(shift_m: f64) -> (BedPose, BedPose, PillowDrag, Plan) {
     let ws = workspace();
     let (from, to) = drag_case();
     let d = PillowDrag {
@@ -257,11 +258,19 @@ fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
             size: orange(),
         },
         target: to,
+        grasp_shift_m: shift_m,
         speed_percent: 30,
     };
     check_action(&Action::PillowDrag(d), ws).unwrap();
     let plan = plan(&Action::PillowDrag(d), PARK, ws).unwrap();
     check_plan(&plan, ws).unwrap();
+    (from, to, d, plan)
+}
+
+#[test]
+fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
+    let ws = workspace();
+    let (from, to, _, plan) = checked_drag(0.0);
     assert_eq!(
         grippers(&plan),
         vec![GripperAction::Open, GripperAction::Close, GripperAction::Open]
@@ -293,6 +302,31 @@ fn pillow_drag_grasps_the_near_side_and_pulls_at_constant_height() {
     }
     let end = ws.grasp_point(&pulls.last().unwrap().1);
     assert!((end.x - (g.x - (from.x_m - to.x_m))).abs() < 1e-6);
+}
+
+#[test]
+fn a_drag_moved_along_its_edge_grasps_there_and_one_off_the_edge_is_refused() {
+    let ws = workspace();
+    let (from, to, d, plan) = checked_drag(0.04);
+    let all = moves(&plan);
+    let g = ws.grasp_point(&all.iter().find(|(w, ..)| w.starts_with("reach")).unwrap().1);
+    // the near (long) side faces the base square: anticlockwise along it is towards -y
+    assert!((g.x - (from.x_m - 0.065 + 0.0125)).abs() < 1e-6, "{g:?}");
+    assert!((g.y + 0.04).abs() < 1e-6, "{g:?}");
+    // the pull keeps the grasp's offset
+    let end = ws.grasp_point(&all.iter().rfind(|(w, ..)| w.starts_with("pull")).unwrap().1);
+    assert!((end.y - (g.y + to.y_m - from.y_m)).abs() < 1e-6, "{end:?}");
+    for bad in [0.11, -0.2, f64::NAN, f64::INFINITY] {
+        let e = check_action(
+            &Action::PillowDrag(PillowDrag {
+                grasp_shift_m: bad,
+                ..d
+            }),
+            ws,
+        )
+        .unwrap_err();
+        assert!(matches!(e, RejectReason::Invalid(_)), "{bad}: {e:?}");
+    }
 }
 
 #[test]
@@ -435,6 +469,7 @@ fn commands_outside_regions_or_nonsense_are_rejected_by_name() {
                 size: orange(),
             },
             target: to,
+            grasp_shift_m: 0.0,
             speed_percent: 30,
         })
     };
