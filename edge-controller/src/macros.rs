@@ -11,9 +11,9 @@
 //!   the two equivalent angles unless only the longer one keeps joint 6 inside its limits. The
 //!   fingers close across the pillow (finger yaw = pillow angle + π/2).
 //! - **Pillow Drag** ([`Action::PillowDrag`]): open, come down beside the pillow on the robot's
-//!   side (3 cm from the grasp point), reach the middle of an edge that faces the robot square
-//!   to that edge (or, if no such approach is reachable, along the line from the robot base
-//!   through the centre), horizontally or tilted (the first of `side_pitches_rad` that works),
+//!   side (3 cm from the grasp point), reach an edge that faces the robot square to that edge,
+//!   at its middle or `grasp_shift_m` along it (or, if no such approach is reachable, along the
+//!   line from the robot base through the centre, moved as far across it), horizontally or tilted (the first of `side_pitches_rad` that works),
 //!   close on the side fabric ~1.25 cm inside that edge at mid-height, pull so the centre moves
 //!   to the target at constant height and orientation, open, retreat, park. (Reaching in along
 //!   the base line from the pillow's *extent* on that line put the fingers outside an oblique
