@@ -21,6 +21,16 @@ fn host() -> HostId {
     HostId::new("host-a").unwrap()
 }
 
+/// The host's command number `sequence`, with a 2 s time to live.
+fn host_command(sequence: u64, action: Action) -> Command {
+    Command {
+        sender: host(),
+        sequence,
+        ttl_ms: 2000,
+        action,
+    }
+}
+
 /// A 20 × 13 × 6.5 cm pillow.
 fn orange(id: u32, pose: BedPose) -> PillowRef {
     PillowRef {
@@ -36,34 +46,30 @@ fn orange(id: u32, pose: BedPose) -> PillowRef {
 
 #[test]
 fn command_pillow_move() {
-    let m = Command {
-        sender: host(),
-        sequence: 7,
-        ttl_ms: 2000,
-        action: Action::PillowMove(PillowMove {
+    let m = host_command(
+        7,
+        Action::PillowMove(PillowMove {
             pillow: orange(1, BedPose::new(0.30, -0.10, 0.5)),
             target: BedPose::new(0.25, 0.05, -0.25),
             grasp_offset_m: [0.0, 0.0],
             via: None,
             speed_percent: 60,
         }),
-    };
+    );
     insta::assert_snapshot!("command_pillow_move", hex(&encode(&m).unwrap()));
 }
 
 #[test]
 fn command_pillow_drag() {
-    let m = Command {
-        sender: host(),
-        sequence: 8,
-        ttl_ms: 2000,
-        action: Action::PillowDrag(PillowDrag {
+    let m = host_command(
+        8,
+        Action::PillowDrag(PillowDrag {
             pillow: orange(2, BedPose::new(0.47, 0.0, 1.5)),
             target: BedPose::new(0.35, 0.0, 1.5),
             grasp_shift_m: 0.06,
             speed_percent: 40,
         }),
-    };
+    );
     insta::assert_snapshot!("command_pillow_drag", hex(&encode(&m).unwrap()));
 }
 

@@ -1599,27 +1599,6 @@ pub async fn run_task(
             );
         }
         let (mut decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
-        if task.strategy == Strategy::Default
-            && let Decision::Act {
-                action: Action::PillowDrag(d),
-                pillow,
-                ..
-            } = &mut decision
-            && !tried.no_offset.contains(pillow)
-        {
-            // default: the gripper comes down where nothing stands raised in front of the edge
-            // (once refused, the paper's grasp at the middle: seen on the twin, a grasp moved
-            // along the edge lay beyond the arm's reach)
-            let landing = crate::clutter::drag_landing(
-                &perceived.overhead,
-                &d.pillow,
-                niryo_one::regions::DRAG_EDGE_INSET_M,
-                &crate::clutter::LandingParams::default(),
-            );
-            d.grasp_shift_m = landing.shift_m;
-            let heights = landing.heights_m;
-            tracing::debug!(iteration, shift_m = d.grasp_shift_m, ?heights, "drag landing");
-        }
         let ends = matches!(decision, Decision::Finished | Decision::Stuck);
         if look_again(estimates.len(), last_seen, most_seen, ends, relooks) {
             relooks += 1;
@@ -1633,6 +1612,27 @@ pub async fn run_task(
         relooks = 0;
         last_seen = estimates.len();
         most_seen = most_seen.max(estimates.len());
+        if task.strategy == Strategy::Default
+            && let Decision::Act {
+                action: Action::PillowDrag(d),
+                pillow,
+                ..
+            } = &mut decision
+            && !tried.no_offset.contains(pillow)
+        {
+            // default (once the frame is kept): the gripper comes down where nothing stands raised in front of the edge
+            // (once refused, the paper's grasp at the middle: seen on the twin, a grasp moved
+            // along the edge lay beyond the arm's reach)
+            let landing = crate::clutter::drag_landing(
+                &perceived.overhead,
+                &d.pillow,
+                niryo_one::regions::DRAG_EDGE_INSET_M,
+                &crate::clutter::LandingParams::default(),
+            );
+            d.grasp_shift_m = landing.shift_m;
+            let heights = landing.heights_m;
+            tracing::debug!(iteration, shift_m = d.grasp_shift_m, ?heights, "drag landing");
+        }
         for (e, g) in estimates.iter().zip(&goal_of) {
             if let Some(p) = per.get_mut(&e.id) {
                 p.goal_index = g.map(|g| g as u16);
