@@ -38,7 +38,8 @@
 //!
 //! Flat-shaded Lambert (triangle normal, two-sided: the normal is flipped toward the camera) plus
 //! ambient, times the material's albedo or pattern colour (patterns are evaluated in the robot
-//! x-y plane, see [`Pattern`]), times the light's tint, then sRGB-encoded. Pixels that see no
+//! x-y plane, see [`Pattern`]), times the light's tint, then sRGB-encoded; a material with
+//! [`Fabric`] then has its encoded colour scaled by its cloth mottle. Pixels that see no
 //! triangle are [`BACKGROUND_RGB`] with depth 0 and id 0. Depth is perspective-correct: the
 //! z-buffer interpolates `1/z`, which is exactly affine in pixel coordinates for a planar triangle,
 //! so the ideal depth of a plane matches the analytic value to well under 0.01 mm before rounding.
@@ -93,7 +94,7 @@ mod sensor;
 mod shading;
 
 pub use camera::{CameraError, CameraModel, Intrinsics, MAX_IMAGE_SIDE_PX};
-pub use mesh::{Material, Mesh, Pattern};
+pub use mesh::{Fabric, Material, Mesh, Pattern};
 pub use raster::NEAR_CLIP_M;
 pub use render::{Frame, Renderer, render, render_ideal};
 pub use sensor::SensorModel;

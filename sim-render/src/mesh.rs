@@ -41,12 +41,37 @@ pub enum Pattern {
     },
 }
 
-/// Surface appearance: a diffuse (Lambertian) albedo and an optional pattern.
+/// Cloth shading: a pillowcase is never the flat plane its cells are drawn as. Its wrinkles,
+/// seams and puffed shape turn the surface toward and away from the light by a few degrees
+/// over a few centimetres, so a plain fabric photographs as a mottle of lighter and darker
+/// patches. The renderer multiplies the seen (encoded) colour by `1 + amplitude · n(p)`, where
+/// `n` is two octaves of smooth value noise in [-1, 1] of the point `p` in the fabric's own
+/// x-y frame (so the mottle moves and turns with the pillow), coarsest wavelength
+/// `wavelength_m`. Degenerate parameters (a wavelength ≤ 0, an amplitude not in 0..=1, not
+/// finite) render without it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fabric {
+    /// The largest brightness change, as a fraction of the colour (0..=1).
+    pub amplitude: f32,
+    /// Wavelength of the coarse octave, metres; the fine octave's is 0.43 of it.
+    pub wavelength_m: f32,
+    /// The fabric frame's origin in the robot x-y plane.
+    pub origin_m: [f32; 2],
+    /// Direction of the fabric frame's first axis in the robot x-y plane (any length; zero
+    /// means +x).
+    pub x_axis: [f32; 2],
+    /// Chooses the mottle: two fabrics with different seeds wrinkle differently.
+    pub seed: u32,
+}
+
+/// Surface appearance: a diffuse (Lambertian) albedo, an optional pattern and optional cloth
+/// shading.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     /// Diffuse reflectance per channel, *linear* 0..1 (not sRGB; see [`Material::from_srgb8`]).
     pub albedo_rgb: [f32; 3],
     pub pattern: Pattern,
+    pub fabric: Option<Fabric>,
 }
 
 impl Material {
@@ -55,6 +80,7 @@ impl Material {
         Self {
             albedo_rgb,
             pattern: Pattern::Solid,
+            fabric: None,
         }
     }
 
@@ -66,6 +92,14 @@ impl Material {
     /// This material with a pattern.
     pub fn with_pattern(self, pattern: Pattern) -> Self {
         Self { pattern, ..self }
+    }
+
+    /// This material with cloth shading.
+    pub fn with_fabric(self, fabric: Fabric) -> Self {
+        Self {
+            fabric: Some(fabric),
+            ..self
+        }
     }
 }
 

@@ -423,15 +423,15 @@ impl<'a> Resolver<'a> {
                 None => (background, 0, 0),
                 Some(face) => {
                     let z_m = 1.0 / w;
-                    let pattern = if face.uniform {
-                        0
+                    let (pattern, brightness) = if face.uniform {
+                        (0, 1.0)
                     } else {
                         let x_prime = (u as f32 - self.cx) * self.inv_fx;
                         let x_m = z_m * (self.rotation_xy[0][0] * x_prime + row_x) + self.translation_xy[0];
                         let y_m = z_m * (self.rotation_xy[1][0] * x_prime + row_y) + self.translation_xy[1];
-                        self.materials
-                            .get(face.material as usize)
-                            .map_or(0, |m| m.pattern_index_at(x_m, y_m))
+                        self.materials.get(face.material as usize).map_or((0, 1.0), |m| {
+                            (m.pattern_index_at(x_m, y_m), m.brightness_at(x_m, y_m))
+                        })
                     };
                     let pattern = pattern & 1;
                     let depth_mm = if NOISY {
@@ -452,7 +452,11 @@ impl<'a> Resolver<'a> {
                     } else {
                         depth_to_mm(z_m)
                     };
-                    (face.colour_srgb[pattern], depth_mm, face.object_id)
+                    (
+                        face.colour_srgb[pattern].map(|c| c * brightness),
+                        depth_mm,
+                        face.object_id,
+                    )
                 }
             };
             *depth_out = depth_mm;

@@ -6,7 +6,7 @@
 
 use std::sync::OnceLock;
 
-use crate::mesh::{Material, Pattern};
+use crate::mesh::{Fabric, Material, Pattern};
 
 /// sRGB colour of pixels that see no surface (a dark room beyond the bed).
 pub const BACKGROUND_RGB: [u8; 3] = [38, 38, 40];
@@ -107,6 +107,90 @@ pub(crate) struct PreparedMaterial {
     /// colour; equal to colour 0 for solid materials).
     colours: [[f32; 3]; 2],
     pattern: PreparedPattern,
+    fabric: Option<PreparedFabric>,
+}
+
+/// [`Fabric`] reduced to an affine map from robot (x, y) to noise-lattice coordinates.
+#[derive(Clone, Copy, Debug)]
+struct PreparedFabric {
+    /// Lattice coordinates of the coarse octave: `s = a · (x, y, 1)`, `t = b · (x, y, 1)`.
+    a: [f32; 3],
+    b: [f32; 3],
+    amplitude: f32,
+    seed: u32,
+}
+
+/// The fine octave's lattice is this many times finer than the coarse one.
+const FABRIC_FINE_SCALE: f32 = 2.33;
+/// Weights of the coarse and fine octaves (their sum is 1, so the noise stays in [-1, 1]).
+const FABRIC_WEIGHTS: [f32; 2] = [0.65, 0.35];
+
+impl PreparedFabric {
+    fn new(fabric: &Fabric) -> Option<Self> {
+        let Fabric {
+            amplitude,
+            wavelength_m,
+            origin_m,
+            x_axis,
+            seed,
+        } = *fabric;
+        if !(wavelength_m.is_finite() && wavelength_m > 0.0 && (0.0..=1.0).contains(&amplitude)) {
+            return None;
+        }
+        let [ux, uy] = unit_or_x(x_axis);
+        let axis = |ax: f32, ay: f32| {
+            let (kx, ky) = (ax / wavelength_m, ay / wavelength_m);
+            [kx, ky, -(kx * origin_m[0] + ky * origin_m[1])]
+        };
+        let (a, b) = (axis(ux, uy), axis(-uy, ux));
+        (a[2].is_finite() && b[2].is_finite() && amplitude > 0.0).then_some(Self {
+            a,
+            b,
+            amplitude,
+            seed,
+        })
+    }
+
+    #[inline]
+    fn brightness_at(&self, x_m: f32, y_m: f32) -> f32 {
+        let s = self.a[0] * x_m + self.a[1] * y_m + self.a[2];
+        let t = self.b[0] * x_m + self.b[1] * y_m + self.b[2];
+        let coarse = value_noise(self.seed, s, t);
+        let fine = value_noise(
+            self.seed ^ 0x9e37_79b9,
+            s * FABRIC_FINE_SCALE,
+            t * FABRIC_FINE_SCALE,
+        );
+        1.0 + self.amplitude * (FABRIC_WEIGHTS[0] * coarse + FABRIC_WEIGHTS[1] * fine)
+    }
+}
+
+/// A lattice value in [-1, 1] for integer point `(i, j)` (a 32-bit integer hash).
+#[inline]
+fn lattice_value(seed: u32, i: i32, j: i32) -> f32 {
+    let mut h = seed ^ (i as u32).wrapping_mul(0x8da6_b343) ^ (j as u32).wrapping_mul(0xd816_3841);
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7feb_352d);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846c_a68b);
+    h ^= h >> 16;
+    (h >> 8) as f32 / ((1u32 << 23) as f32) - 1.0
+}
+
+/// Smooth value noise in [-1, 1]: lattice values blended with the smoothstep weight.
+#[inline]
+fn value_noise(seed: u32, s: f32, t: f32) -> f32 {
+    let (i, j) = (fast_floor(s), fast_floor(t));
+    let (fs, ft) = (s - i as f32, t - j as f32);
+    let (ws, wt) = (fs * fs * (3.0 - 2.0 * fs), ft * ft * (3.0 - 2.0 * ft));
+    let lerp = |a: f32, b: f32, w: f32| a + (b - a) * w;
+    let bottom = lerp(lattice_value(seed, i, j), lattice_value(seed, i + 1, j), ws);
+    let top = lerp(
+        lattice_value(seed, i, j + 1),
+        lattice_value(seed, i + 1, j + 1),
+        ws,
+    );
+    lerp(bottom, top, wt)
 }
 
 impl PreparedMaterial {
@@ -170,12 +254,20 @@ impl PreparedMaterial {
         Self {
             colours: [albedo, color2],
             pattern,
+            fabric: material.fabric.as_ref().and_then(PreparedFabric::new),
         }
     }
 
     /// True when the colour does not depend on the position.
     pub(crate) fn is_uniform(&self) -> bool {
-        matches!(self.pattern, PreparedPattern::Solid)
+        matches!(self.pattern, PreparedPattern::Solid) && self.fabric.is_none()
+    }
+
+    /// The cloth shading's multiplier of the seen colour at robot-frame `(x_m, y_m)`: 1 without
+    /// [`Fabric`], else in `1 ± amplitude`.
+    #[inline]
+    pub(crate) fn brightness_at(&self, x_m: f32, y_m: f32) -> f32 {
+        self.fabric.map_or(1.0, |f| f.brightness_at(x_m, y_m))
     }
 
     /// The two linear albedos a pattern alternates between (both equal for a solid material).

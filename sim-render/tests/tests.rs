@@ -6,8 +6,8 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use pillow_sim_render::reference_scene::{self, BED_ID, BED_TOP_Z_M, PILLOW_IDS};
 use pillow_sim_render::{
-    BACKGROUND_RGB, CameraModel, Frame, Intrinsics, Lighting, Material, Mesh, Pattern, Renderer, SensorModel,
-    linear_to_srgb8, render, render_ideal,
+    BACKGROUND_RGB, CameraModel, Fabric, Frame, Intrinsics, Lighting, Material, Mesh, Pattern, Renderer,
+    SensorModel, linear_to_srgb8, render, render_ideal,
 };
 
 const BED_X_M: [f64; 2] = [0.12, 0.62];
@@ -457,6 +457,92 @@ fn patterns_follow_robot_x_y() {
         }
     }
     assert!(checked > 100, "{checked} squares in view");
+}
+
+/// The bed's colour at robot point `(x, y)` on its top, from the nearest pixel.
+fn bed_rgb_at(frame: &Frame, camera: &CameraModel, x_m: f64, y_m: f64) -> Option<[u8; 3]> {
+    let [u, v] = camera.project(&Point3::new(x_m, y_m, BED_TOP_Z_M))?;
+    frame.rgb_at(u.round() as u32, v.round() as u32)
+}
+
+#[test]
+fn fabric_mottles_the_colour_within_its_amplitude_and_rides_with_its_frame() {
+    let camera = camera();
+    let lighting = Lighting {
+        direction_to_light: [0.0, 0.0, 1.0],
+        ambient: 0.0,
+        diffuse: 1.0,
+        tint_rgb: [1.0; 3],
+    };
+    let plain = Material::from_srgb8([120, 100, 80]);
+    let fabric = |amplitude: f32, wavelength_m: f32, origin_m: [f32; 2]| Fabric {
+        amplitude,
+        wavelength_m,
+        origin_m,
+        x_axis: [0.6, 0.8],
+        seed: 7,
+    };
+    let flat = render_ideal(&[plain_bed(plain)], &camera, &lighting);
+    let at = [0.3f32, 0.0];
+    let cloth = render_ideal(
+        &[plain_bed(plain.with_fabric(fabric(0.5, 0.06, at)))],
+        &camera,
+        &lighting,
+    );
+    // the same cloth laid 5 cm further along +x and +y, its frame with it
+    let moved = render_ideal(
+        &[plain_bed(plain.with_fabric(fabric(
+            0.5,
+            0.06,
+            [at[0] + 0.05, at[1] + 0.05],
+        )))],
+        &camera,
+        &lighting,
+    );
+    let (mut ratios, mut same, mut points) = (Vec::new(), 0, 0);
+    for i in 0..40 {
+        for j in 0..60 {
+            let (x, y) = (0.16 + 0.009 * f64::from(i), -0.3 + 0.009 * f64::from(j));
+            let (Some(f), Some(c), Some(m)) = (
+                bed_rgb_at(&flat, &camera, x, y),
+                bed_rgb_at(&cloth, &camera, x, y),
+                bed_rgb_at(&moved, &camera, x + 0.05, y + 0.05),
+            ) else {
+                continue;
+            };
+            assert_eq!(f, [120, 100, 80], "the plain bed at ({x}, {y})");
+            let ratio = f64::from(c[0]) / f64::from(f[0]);
+            assert!(
+                (0.49..=1.51).contains(&ratio),
+                "brightness × {ratio} at ({x}, {y})"
+            );
+            for k in 1..3 {
+                let r = f64::from(c[k]) / f64::from(f[k]);
+                assert!((r - ratio).abs() < 0.03, "the hue changed at ({x}, {y}): {c:?}");
+            }
+            ratios.push(ratio);
+            points += 1;
+            same += usize::from(c.iter().zip(m).all(|(a, b)| a.abs_diff(b) <= 3));
+        }
+    }
+    assert!(points > 1500, "{points} points in view");
+    let (lo, hi) = ratios
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
+    assert!(lo < 0.85 && hi > 1.15, "too little mottle: × {lo:.2} … {hi:.2}");
+    assert!(
+        same * 100 >= points * 97,
+        "{same} of {points} points moved with the frame"
+    );
+    // degenerate fabrics render as the plain material
+    for bad in [
+        fabric(1.5, 0.06, at),
+        fabric(0.5, 0.0, at),
+        fabric(f32::NAN, 0.06, at),
+    ] {
+        let frame = render_ideal(&[plain_bed(plain.with_fabric(bad))], &camera, &lighting);
+        assert_eq!(frame.rgb, flat.rgb, "{bad:?}");
+    }
 }
 
 #[test]

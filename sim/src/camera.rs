@@ -14,7 +14,7 @@ use pillow_protocol::camera::{
 use pillow_protocol::geometry::Pose3;
 use pillow_protocol::site::Site;
 use pillow_sim_render::{
-    CameraModel, Frame, Intrinsics, Lighting, Material, Mesh, Pattern, Renderer, SensorModel,
+    CameraModel, Fabric, Frame, Intrinsics, Lighting, Material, Mesh, Pattern, Renderer, SensorModel,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -73,6 +73,37 @@ fn linear(rgb: [u8; 3]) -> Material {
 /// A pillow cell to draw: its pose and half extents.
 type CellBox = (Isometry3<f64>, Vector3<f64>);
 
+/// The pillowcases' cloth shading ([`Fabric`]): how far wrinkles and the puffed shape move the
+/// seen brightness, and the coarse wavelength of that mottle. Chosen so that the paper's OE-CV
+/// on the twin's renders scores near the paper's Table 2 (`docs/twin.md`).
+pub const PILLOW_FABRIC_AMPLITUDE: f32 = 0.44;
+pub const PILLOW_FABRIC_WAVELENGTH_M: f32 = 0.06;
+
+/// A pillow's cloth: its frame is the mean of its cells' centres and the first cell's x axis,
+/// so the mottle rides with the pillow while it slides; it is drawn from the bed's appearance
+/// seed, the pillow and how many times its case has been pinched (a pinch creases it anew).
+fn pillow_material(cells: &[CellBox], colour: [u8; 3], object_id: u16, world: &World) -> Material {
+    let material = linear(colour);
+    let Some((first, _)) = cells.first() else {
+        return material;
+    };
+    let n = cells.len() as f64;
+    let centre = cells
+        .iter()
+        .fold(Vector3::zeros(), |sum, (pose, _)| sum + pose.translation.vector)
+        / n;
+    let axis = first.rotation * Vector3::x();
+    material.with_fabric(Fabric {
+        amplitude: PILLOW_FABRIC_AMPLITUDE,
+        wavelength_m: PILLOW_FABRIC_WAVELENGTH_M,
+        origin_m: [centre.x as f32, centre.y as f32],
+        x_axis: [axis.x as f32, axis.y as f32],
+        seed: ((world.appearance_seed().wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as u32)
+            ^ u32::from(object_id).wrapping_mul(0x85eb_ca6b)
+            ^ world.pillow_creases(object_id).wrapping_mul(0xc2b2_ae35),
+    })
+}
+
 /// Everything the camera sees, as meshes.
 pub fn scene_meshes(world: &World, site: &Site, joints: &Joints, gripper_opening: f64) -> Vec<Mesh> {
     let mut meshes = Vec::new();
@@ -116,7 +147,8 @@ pub fn scene_meshes(world: &World, site: &Site, joints: &Joints, gripper_opening
         }
     }
     for (id, (cells, colour)) in pillows {
-        meshes.push(Mesh::pillow(&cells, 0.012, linear(colour), id));
+        let material = pillow_material(&cells, colour, id, world);
+        meshes.push(Mesh::pillow(&cells, 0.012, material, id));
     }
     meshes.extend(arm_meshes(joints, gripper_opening));
     meshes

@@ -323,6 +323,7 @@ pub fn build_world(
     seed: u64,
 ) -> World {
     let mut world = World::new(site, params);
+    world.set_appearance_seed(seed);
     for (i, (pose, kind)) in layout.starts.iter().zip(&layout.kinds).enumerate() {
         world.add_pillow(i as u32, kind, *pose);
     }

@@ -48,6 +48,9 @@ struct Pillow {
     cells: Vec<RigidBodyHandle>,
     cell_half_m: Vector,
     case: RigidBodyHandle,
+    /// How many times the gripper has pinched this pillow's case: each pinch pulls the case
+    /// and creases it afresh, so its look changes (see [`World::pillow_creases`]).
+    creases: u32,
 }
 
 struct Toy {
@@ -91,6 +94,9 @@ pub struct World {
     pinch: Option<Pinch>,
     previous_opening: f64,
     time_s: f64,
+    /// Chooses how this bed's cloth looks (the pillowcases' wrinkles, see
+    /// [`crate::camera::scene_meshes`]); the scenario seed when built from one.
+    appearance_seed: u64,
 }
 
 fn v3(v: Vector3<f64>) -> Vector {
@@ -117,6 +123,24 @@ fn iso_from_pose(p: &Pose) -> Isometry3<f64> {
 }
 
 impl World {
+    /// Which of the twin's looks this bed has (see the field's doc); 0 for a bare world.
+    pub fn appearance_seed(&self) -> u64 {
+        self.appearance_seed
+    }
+
+    pub fn set_appearance_seed(&mut self, seed: u64) {
+        self.appearance_seed = seed;
+    }
+
+    /// How many times the gripper has pinched the case of the pillow drawn with `object_id`
+    /// (pillow id + 1, as in [`DrawBox`]); 0 for other ids.
+    pub fn pillow_creases(&self, object_id: u16) -> u32 {
+        self.pillows
+            .iter()
+            .find(|p| p.id + 1 == u32::from(object_id))
+            .map_or(0, |p| p.creases)
+    }
+
     /// A world holding only the bed of `site`.
     pub fn new(site: &Site, params: PhysicsParams) -> World {
         let mut phys = PhysicsWorld {
@@ -167,6 +191,7 @@ impl World {
             pinch: None,
             previous_opening: 1.0,
             time_s: 0.0,
+            appearance_seed: 0,
         }
     }
 
@@ -296,6 +321,7 @@ impl World {
             cells,
             cell_half_m: half,
             case,
+            creases: 0,
         });
     }
 
@@ -572,6 +598,7 @@ impl World {
             pillow_index: k,
             joint: handle,
         });
+        self.pillows[k].creases = self.pillows[k].creases.wrapping_add(1);
         arm.block_gripper_at(opening);
         GraspEvent::Pinched {
             pillow_id: self.pillows[k].id,

@@ -221,6 +221,17 @@ pub fn min_area_rect(points: Vec<[f64; 2]>) -> Option<Rect> {
     best.map(|(_, r)| r)
 }
 
+/// `rgb` scaled to the channel sum of a mid grey (3 × 128), so that shading does not change
+/// it; colours darker than a channel sum of 24 are kept as they are (their hue is noise).
+fn at_one_brightness(rgb: [f32; 3]) -> [f32; 3] {
+    let sum = rgb[0] + rgb[1] + rgb[2];
+    if sum < 24.0 {
+        return rgb;
+    }
+    let k = 384.0 / sum;
+    rgb.map(|c| c * k)
+}
+
 /// Height-based segmentation and a minimum-area rectangle (this project's estimator).
 pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, OrientationError> {
     const MIN_HEIGHT_M: f32 = 0.02;
@@ -245,10 +256,11 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     // Neighbours as high as the pillow (a touching pillow, a toy) are told apart by colour: the
     // pillow's colour is the median of the high cells of the box's dominant colour, and a cell
     // belongs to it when it is high *and* near that colour (tolerance from the spread of those
-    // cells, so shading and seams stay in).
+    // cells, so seams stay in). Colours are compared at one brightness: a wrinkled pillowcase
+    // is a mottle of lighter and darker patches of the same hue.
     let colour = |u: usize, v: usize| {
         let k = 3 * (v * w + u);
-        [o.rgb[k] as f32, o.rgb[k + 1] as f32, o.rgb[k + 2] as f32]
+        at_one_brightness([o.rgb[k] as f32, o.rgb[k + 1] as f32, o.rgb[k + 2] as f32])
     };
     // the dominant colour of the high cells in the box (a coarse 8-level-per-channel histogram):
     // a fold or toy lying across the middle of the pillow must not set the reference. Cells in
@@ -256,7 +268,8 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     // not pillow, and a touching neighbour filling its corners must not outvote it (seen on
     // the twin: two side-by-side pillows both fitted to the same one).
     let mut bins = vec![0u32; 512];
-    let bin = |c: [f32; 3]| ((c[0] as usize >> 5) << 6) | ((c[1] as usize >> 5) << 3) | (c[2] as usize >> 5);
+    let level = |x: f32| (x.clamp(0.0, 255.0) as usize) >> 5;
+    let bin = |c: [f32; 3]| (level(c[0]) << 6) | (level(c[1]) << 3) | level(c[2]);
     let central = |u: usize, v: usize| {
         (u as f64 + 0.5 - b.cx).abs() < b.w / 4.0 && (v as f64 + 0.5 - b.cy).abs() < b.h / 4.0
     };

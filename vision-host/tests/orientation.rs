@@ -73,3 +73,47 @@ fn known_angles_come_back_with_their_sign_and_value() {
         );
     }
 }
+
+#[test]
+fn creased_cases_leave_the_default_estimate_within_three_degrees() {
+    // The twin's pillowcases are mottled by creases, a fresh mottle per bed and per pinch
+    // (`pillow_sim::camera::PILLOW_FABRIC_AMPLITUDE`): the default estimate compares colours at
+    // one brightness and keeps the whole pillow; the paper's OE-CV masks the darker creases out.
+    let site = Site::paper_default();
+    let g = grid(&site);
+    let mut paper_off = 0;
+    for (i, kind) in [PillowKind::paper_orange(), PillowKind::paper_green()]
+        .iter()
+        .cycle()
+        .take(16)
+        .enumerate()
+    {
+        let deg = -80.0 + 10.3 * i as f64;
+        let pose = BedPose::new(
+            0.29 + 0.012 * (i % 4) as f64,
+            -0.06 + 0.03 * (i % 5) as f64,
+            deg.to_radians(),
+        );
+        let mut world = World::new(&site, PhysicsParams::default());
+        world.set_appearance_seed(1000 + i as u64);
+        world.add_pillow(0, kind, pose);
+        world.settle(2.0);
+        let truth = world.truth()[0].pose;
+        let (camera, f) = frame_of(&world, &site);
+        let o = reproject(&pose_of(&camera), &g, &f.rgb, &f.depth_mm, 0.001, 2).unwrap();
+        let b = truth_box(&g, &truth, kind);
+        let fit = estimate(Method::Default, &o, &b).unwrap();
+        let err = half_turn_difference_rad(truth.theta_rad, fit.theta_rad).to_degrees();
+        assert!(err.abs() < 3.0, "default, case {i} at {deg:.0}°: {err:.1}° off");
+        let d = (fit.x_m - truth.x_m).hypot(fit.y_m - truth.y_m);
+        assert!(d < 0.01, "default, case {i}: centre {d:.4} m off");
+        let paper = estimate(Method::Paper, &o, &b).unwrap();
+        let perr = half_turn_difference_rad(truth.theta_rad, paper.theta_rad).to_degrees();
+        paper_off += usize::from(perr.abs() > 10.0);
+    }
+    assert!(
+        paper_off >= 2,
+        "the paper's OE-CV was within 10° on {} of 16 creased cases: is the cloth shading on?",
+        16 - paper_off
+    );
+}
