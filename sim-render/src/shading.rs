@@ -134,7 +134,8 @@ impl PreparedFabric {
             x_axis,
             seed,
         } = *fabric;
-        if !(wavelength_m.is_finite() && wavelength_m > 0.0 && (0.0..=1.0).contains(&amplitude)) {
+        // an amplitude of 0 is no mottle at all; NaN fails every comparison
+        if !(wavelength_m.is_finite() && wavelength_m > 0.0 && amplitude > 0.0 && amplitude <= 1.0) {
             return None;
         }
         let [ux, uy] = unit_or_x(x_axis);
@@ -143,7 +144,7 @@ impl PreparedFabric {
             [kx, ky, -(kx * origin_m[0] + ky * origin_m[1])]
         };
         let (a, b) = (axis(ux, uy), axis(-uy, ux));
-        (a[2].is_finite() && b[2].is_finite() && amplitude > 0.0).then_some(Self {
+        (a[2].is_finite() && b[2].is_finite()).then_some(Self {
             a,
             b,
             amplitude,

@@ -74,8 +74,9 @@ fn linear(rgb: [u8; 3]) -> Material {
 type CellBox = (Isometry3<f64>, Vector3<f64>);
 
 /// The pillowcases' cloth shading ([`Fabric`]): how far wrinkles and the puffed shape move the
-/// seen brightness, and the coarse wavelength of that mottle. Chosen so that the paper's OE-CV
-/// on the twin's renders scores near the paper's Table 2 (`docs/twin.md`).
+/// seen brightness, and the coarse wavelength of that mottle. The amplitude was chosen so that
+/// the paper's strategy on the twin lands in the paper's bands for success and s_mean; its
+/// OE-CV then scores PP@10 73.5%, not Table 2's 53% (`docs/twin.md`).
 pub const PILLOW_FABRIC_AMPLITUDE: f32 = 0.44;
 pub const PILLOW_FABRIC_WAVELENGTH_M: f32 = 0.06;
 
