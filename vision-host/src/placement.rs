@@ -106,6 +106,13 @@ pub enum Decision {
         goal: usize,
         action: Action,
     },
+    /// Default strategy: slide `pillow` (meant for `goal`) aside, out of the way of the
+    /// others' actions, before they act ([`Tried::made_way`]).
+    MakeWay {
+        pillow: u32,
+        goal: usize,
+        action: Action,
+    },
     /// Nothing left that could be done: these pillows stay where they are.
     Stuck,
 }
@@ -567,6 +574,45 @@ fn sweep_contact_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], reg
 /// the bed or out of reach ([`pushes_lost`]): more than any plan's slides through others.
 const LOST_COST_M: f64 = 1.0;
 
+/// How far (metres of cost) the look-ahead counts a drag whose gripper would come down on
+/// another pillow ([`drag_lands_on_pillow`]).
+const LANDING_COST_M: f64 = 0.3;
+
+/// Whether a drag of `mover` would bring the gripper down on another pillow at every grasp
+/// shift the host may choose ([`crate::clutter::LandingParams::shifts_m`]): the middle of the
+/// patch in front of the grasp ([`crate::clutter::landing_height_m`]'s) inside another's
+/// footprint grown by 1 cm, on the first approach the edge would take. Seen on the twin: the
+/// gripper came down on the pillow lying in front, pushed both away and closed on nothing,
+/// drag after drag, until the dragged one was out of reach.
+fn drag_lands_on_pillow(mover: &Estimate, estimates: &[Estimate]) -> bool {
+    let params = crate::clutter::LandingParams::default();
+    let inset = niryo_one::regions::DRAG_EDGE_INSET_M;
+    let back = inset + 0.5 * (params.from_edge_m + params.to_edge_m);
+    params.shifts_m.iter().all(|&shift| {
+        niryo_one::regions::drag_approaches(
+            [mover.pose.x_m, mover.pose.y_m],
+            mover.pose.theta_rad,
+            mover.size.length_m,
+            mover.size.width_m,
+            inset,
+            shift,
+        )
+        .first()
+        .is_some_and(|a| {
+            let (x, y) = (
+                a.grasp_m[0] - a.yaw_rad.cos() * back,
+                a.grasp_m[1] - a.yaw_rad.sin() * back,
+            );
+            estimates.iter().filter(|o| o.id != mover.id).any(|o| {
+                let (s, c) = o.pose.theta_rad.sin_cos();
+                let (dx, dy) = (x - o.pose.x_m, y - o.pose.y_m);
+                (c * dx + s * dy).abs() <= 0.5 * o.size.length_m + 0.01
+                    && (-s * dx + c * dy).abs() <= 0.5 * o.size.width_m + 0.01
+            })
+        })
+    })
+}
+
 /// How far (metres) a pushed pillow's footprint may hang over the bed's edge before it
 /// counts as lost. Seen on the twin: pillows pushed until 5-6 cm hung over the near edge fell
 /// off (a push goes on while the slide does).
@@ -795,6 +841,8 @@ pub struct Tried {
     /// on the twin, the same Move seven times, 2° a time): the next one turns it where there
     /// is room ([`turn_room_via`]).
     pub no_progress: Vec<u32>,
+    /// Moved aside once to make way for the others ([`Decision::MakeWay`]): not again.
+    pub made_way: Vec<u32>,
 }
 
 /// Decides the next action. `tried.given_up` pillows are not acted on again.
@@ -822,7 +870,8 @@ pub fn decide(
         // the unblocked ones first (a blocked goal waits for the pillow on it)
         let unblocked = ordered.iter().filter(|c| !c.blocked).count();
         let mut pool = if unblocked > 0 { unblocked } else { ordered.len() };
-        let cost = |c: &Candidate| plan_push_m(estimates, goals, &aimed, regions, policy, tried, c, clutter);
+        let cost =
+            |c: &Candidate| plan_cost(estimates, goals, &aimed, regions, policy, tried, c, clutter).total_m();
         let mut costs: Vec<f64> = ordered[..pool].iter().map(cost).collect();
         let least = |costs: &[f64]| {
             (0..costs.len()).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
@@ -852,6 +901,36 @@ pub fn decide(
     } else {
         0
     };
+    // default: when even that plan loses a pillow, brings a drag's gripper down on one or
+    // leaves a dragged pillow over another, a pillow moved aside first where the plan after it
+    // does fewer of those and costs less
+    let best = (policy.strategy == Strategy::Default)
+        .then(|| ordered.get(pick))
+        .flatten()
+        .map(|c| plan_cost(estimates, goals, &aimed, regions, policy, tried, c, clutter))
+        .filter(|b| b.harms() > 0);
+    if let Some(best) = best
+        && let Some((c, staged)) = make_way(
+            estimates, goals, &aimed, regions, policy, tried, clutter, &goal_of,
+        )
+        && staged.harms() < best.harms()
+        && staged.total_m() < best.total_m()
+    {
+        tracing::debug!(
+            ?best,
+            ?staged,
+            pillow = estimates[c.index].id,
+            "the plan chosen harms a pillow: one is moved aside first"
+        );
+        return (
+            Decision::MakeWay {
+                pillow: estimates[c.index].id,
+                goal: c.goal,
+                action: c.action,
+            },
+            goal_of,
+        );
+    }
     match ordered.into_iter().nth(pick) {
         Some(c) => (
             Decision::Act {
@@ -863,6 +942,92 @@ pub fn decide(
         ),
         None => (Decision::Stuck, goal_of),
     }
+}
+
+/// Default strategy: a Move of one pillow in R_P aside, to where it lies 2 cm clear of every
+/// other pillow and slides there through none, pushing none off, with the plan after it
+/// ([`plan_cost`], the pillow later slid from there to its goal) that harms least
+/// ([`PlanCost::harms`]), then costs least; and that plan's cost. The places tried lie within
+/// 24 cm of the pillow, in 2 cm steps, nearest first, ten at most per pillow; a pillow already
+/// moved aside once in the task is not tried. Seen on the twin: with every pillow's goal or
+/// drag target blocked by another, the least pushing of those actions dragged a pillow through
+/// one lying between it and the robot, or brought the gripper down on it, and the pillow in
+/// front was carried over the near edge or the drag closed on nothing, again and again.
+#[allow(clippy::too_many_arguments)]
+fn make_way(
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    aimed: &[BedPose],
+    regions: &Regions,
+    policy: &Policy,
+    tried: &Tried,
+    clutter: &[Clutter],
+    goal_of: &[Option<usize>],
+) -> Option<(Candidate, PlanCost)> {
+    let mut best: Option<(Candidate, PlanCost)> = None;
+    for (i, e) in estimates.iter().enumerate() {
+        let Some(g) = goal_of[i] else { continue };
+        if !regions.in_placeable(e.pose.x_m, e.pose.y_m)
+            || tried.given_up.contains(&e.id)
+            || tried.made_way.contains(&e.id)
+        {
+            continue;
+        }
+        let mut places: Vec<(f64, BedPose)> = Vec::new();
+        for a in -12i32..=12 {
+            for b in -12i32..=12 {
+                let p = BedPose::new(
+                    e.pose.x_m + 0.02 * a as f64,
+                    e.pose.y_m + 0.02 * b as f64,
+                    e.pose.theta_rad,
+                );
+                let d = p.distance_m(&e.pose);
+                if !(0.03..=0.24 + 1e-9).contains(&d) {
+                    continue;
+                }
+                if placeable_within(regions, p.x_m, p.y_m, 0.03)
+                    && policy
+                        .bed
+                        .as_ref()
+                        .is_none_or(|bed| footprint_on_bed(bed, &p, &e.size, 0.02))
+                    && ends_clear(e, &p, estimates)
+                {
+                    places.push((d, p));
+                }
+            }
+        }
+        places.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let pillow = PillowRef {
+            id: e.id,
+            pose: e.pose,
+            size: e.size,
+        };
+        for (_, p) in places
+            .into_iter()
+            .filter(|(_, p)| {
+                sweep_overlap_m(e, p, estimates, clutter) == 0.0
+                    && slides_lose(e, &[*p], estimates, regions, policy.bed.as_ref()) == 0
+            })
+            .take(10)
+        {
+            let c = Candidate {
+                index: i,
+                goal: g,
+                action: offset_move(pillow, p, [0.0, 0.0], policy),
+                blocked: false,
+            };
+            let mut after = tried.clone();
+            after.made_way.push(e.id);
+            let cost = plan_cost(estimates, goals, aimed, regions, policy, &after, &c, clutter);
+            if best
+                .as_ref()
+                .is_none_or(|(_, b)| (cost.harms(), cost.total_m() + 1e-9) < (b.harms(), b.total_m()))
+            {
+                best = Some((c, cost));
+            }
+        }
+    }
+    best
 }
 
 /// Where `action` leaves pillow `e` when it brings it into R_P rather than to its goal (aimed
@@ -966,6 +1131,13 @@ fn candidates(
                 // edge; moved first, the neighbour would have made room)
                 blocked = !ends_clear(e, &target, estimates);
             }
+            if policy.strategy == Strategy::Default
+                && matches!(action, Action::PillowDrag(_))
+                && drag_lands_on_pillow(e, estimates)
+            {
+                // default: a drag whose gripper would come down on another pillow waits too
+                blocked = true;
+            }
             let crosses =
                 policy.strategy == Strategy::Default && action_push_m(e, &action, estimates, clutter) > 0.0;
             Some((
@@ -1045,13 +1217,39 @@ fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<Be
 /// through ([`sweep_overlap_m`]): it only parts plans that push through equally.
 const CONTACT_WEIGHT: f64 = 0.2;
 
-/// How far a plan starting with `first` slides pillows through others, summed over its steps
+/// A plan's cost in the look-ahead ([`plan_cost`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PlanCost {
+    /// The slides through and touches of other pillows, weighted ([`plan_cost`]).
+    push_m: f64,
+    /// The pillows it would push off the bed or out of reach ([`pushes_lost`]).
+    lost: usize,
+    /// Its drags whose gripper would come down on another pillow ([`drag_lands_on_pillow`]).
+    landings: usize,
+    /// Its drags that would leave their pillow lying over another's footprint (past
+    /// touching): not in [`PlanCost::total_m`], which weighs the pushes already.
+    onto: usize,
+}
+
+impl PlanCost {
+    fn total_m(&self) -> f64 {
+        self.push_m + LOST_COST_M * self.lost as f64 + LANDING_COST_M * self.landings as f64
+    }
+
+    /// Lost pillows and landings on pillows: what moving a pillow aside is for.
+    fn harms(&self) -> usize {
+        self.lost + self.landings + self.onto
+    }
+}
+
+/// What a plan starting with `first` costs: how far it slides pillows through others, summed over its steps
 /// ([`weighted_overlap_m`], a push on a pillow outside R_P three times, plus [`CONTACT_WEIGHT`]
 /// of [`sweep_contact_m`]): `first`, then each later step the greedy first candidate on the
 /// estimates with every action ending where it aims, until the task would finish (at most two
 /// steps per pillow).
+/// What it loses, lands on or leaves a dragged pillow on is counted apart ([`PlanCost`]).
 #[allow(clippy::too_many_arguments)]
-fn plan_push_m(
+fn plan_cost(
     estimates: &[Estimate],
     goals: &[BedPose],
     aimed: &[BedPose],
@@ -1060,9 +1258,14 @@ fn plan_push_m(
     tried: &Tried,
     first: &Candidate,
     clutter: &[Clutter],
-) -> f64 {
+) -> PlanCost {
     let mut sim = estimates.to_vec();
-    let mut push = 0.0;
+    let mut cost = PlanCost {
+        push_m: 0.0,
+        lost: 0,
+        landings: 0,
+        onto: 0,
+    };
     let mut step = Some((first.index, first.action.clone()));
     for _ in 0..2 * estimates.len() + 1 {
         let Some((i, action)) = step.take() else { break };
@@ -1071,18 +1274,29 @@ fn plan_push_m(
         // both waiting; the one in R_P was slid to its goal first, through the other, which
         // went out of R_A)
         let weight = |e: &Estimate| nudge_weight(regions, e);
-        push += action_sweep(&sim[i], &action, |m, to| {
+        cost.push_m += action_sweep(&sim[i], &action, |m, to| {
             weighted_overlap_m(m, to, &sim, clutter, &weight)
         }) + CONTACT_WEIGHT
-            * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions))
-            + LOST_COST_M * pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref()) as f64;
+            * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
+        cost.lost += pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref());
+        if let Action::PillowDrag(d) = &action {
+            if drag_lands_on_pillow(&sim[i], &sim) {
+                cost.landings += 1;
+            }
+            if sim
+                .iter()
+                .any(|o| o.id != sim[i].id && meets(&d.target, &sim[i], o, 0.9, 0.0))
+            {
+                cost.onto += 1;
+            }
+        }
         sim[i].pose = target_of(&action);
         step = match candidates(&sim, goals, aimed, regions, policy, tried, clutter) {
             Candidates::Ordered(c, _) => c.into_iter().next().map(|c| (c.index, c.action)),
             Candidates::Finished(_) => None,
         };
     }
-    push
+    cost
 }
 
 /// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
@@ -1670,6 +1884,7 @@ pub async fn run_task(
             observer.progress(&p);
             return Ok(p);
         }
+        let mut aside = false;
         let (pillow, goal, action) = match decision {
             Decision::Finished => {
                 let p = make(
@@ -1704,6 +1919,11 @@ pub async fn run_task(
                 return Ok(p);
             }
             Decision::Act { pillow, goal, action } => (pillow, goal, action),
+            Decision::MakeWay { pillow, goal, action } => {
+                tried.made_way.push(pillow);
+                aside = true;
+                (pillow, goal, action)
+            }
         };
         if actions >= task.max_actions as u32 {
             give_up_pending(&mut per);
@@ -1717,9 +1937,10 @@ pub async fn run_task(
             observer.progress(&p);
             return Ok(p);
         }
-        if estimates
-            .iter()
-            .any(|e| e.id == pillow && policy.tolerance.accepts(&e.pose, &task.goals[goal]))
+        if !aside
+            && estimates
+                .iter()
+                .any(|e| e.id == pillow && policy.tolerance.accepts(&e.pose, &task.goals[goal]))
             && !tried.refined.contains(&pillow)
         {
             // within ε but not yet within the aim: this one try, then ε is enough
@@ -1729,7 +1950,11 @@ pub async fn run_task(
         let what = crate::edge_link::action_name(&action);
         let p = make(
             TaskState::Running,
-            format!("{what} of pillow {pillow} to goal {goal}"),
+            if aside {
+                format!("{what} of pillow {pillow} aside, to make way (its goal is {goal})")
+            } else {
+                format!("{what} of pillow {pillow} to goal {goal}")
+            },
             &report(&per, &seen_ids),
             iteration,
             actions,
@@ -1746,7 +1971,9 @@ pub async fn run_task(
             })
             .await?;
         if state == CommandState::Done {
-            if let (Action::PillowMove(_), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow)) {
+            if let (Action::PillowMove(_), Some(e), false) =
+                (&shown, estimates.iter().find(|e| e.id == pillow), aside)
+            {
                 last_move = Some((pillow, goal, e.pose));
             }
             tracker.moved(pillow, target_of(&shown));
@@ -2194,9 +2421,9 @@ mod tests {
         // the inner pillow's slide to its goal pushes the outer one
         let slide = c.iter().find(|c| c.index == 0).unwrap();
         assert!(action_push_m(&inner, &slide.action, &both, &[]) > 0.0);
-        // the decision: not that slide
+        // the decision: not that slide (moving the inner one aside, through nothing, will do)
         match decide(&both, &goals, &r, &p, &Tried::default(), &[]).0 {
-            Decision::Act { pillow, action, .. } => {
+            Decision::Act { pillow, action, .. } | Decision::MakeWay { pillow, action, .. } => {
                 assert!(
                     pillow == 1 || action_push_m(&inner, &action, &both, &[]) == 0.0,
                     "{pillow}: {action:?}"
@@ -2530,6 +2757,85 @@ mod tests {
             &[],
         );
         assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
+    }
+
+    #[test]
+    fn a_pillow_in_every_plans_way_is_moved_aside_first() {
+        // pillow 0 lies beyond R_P; pillow 1 lies in front of it, 4 cm from its goal, where a
+        // drag of pillow 0 brings the gripper down, there and at its goal alike
+        let q = std::f64::consts::FRAC_PI_2;
+        let goals = [BedPose::new(0.25, 0.20, q), BedPose::new(0.36, 0.0, q)];
+        let e = [est(0, 0.49, 0.0, q), est(1, 0.34, 0.0, q)];
+        let at_goal = Estimate {
+            pose: goals[1],
+            ..e[1]
+        };
+        assert!(drag_lands_on_pillow(&e[0], &e) && drag_lands_on_pillow(&e[0], &[e[0], at_goal]));
+        let r = regions();
+        let (d, goal_of) = decide_fresh(&e, &goals, &r, Strategy::Default);
+        assert_eq!(goal_of, vec![Some(0), Some(1)]);
+        let Decision::MakeWay {
+            pillow: 1,
+            goal: 1,
+            action: Action::PillowMove(m),
+        } = &d
+        else {
+            panic!("{d:?}");
+        };
+        // aside: out of the drag's landing, clear of pillow 0, slid there through nothing,
+        // in R_P
+        let aside = Estimate {
+            pose: m.target,
+            ..e[1]
+        };
+        assert!(!drag_lands_on_pillow(&e[0], &[e[0], aside]), "{m:?}");
+        assert!(ends_clear(&e[1], &m.target, &e), "{m:?}");
+        assert_eq!(sweep_overlap_m(&e[1], &m.target, &e, &[]), 0.0);
+        assert!(r.in_placeable(m.target.x_m, m.target.y_m));
+        // once moved aside, not again
+        let tried = Tried {
+            made_way: vec![1],
+            ..Tried::default()
+        };
+        let (d, _) = decide(&e, &goals, &r, &policy(Strategy::Default), &tried, &[]);
+        assert!(matches!(d, Decision::Act { .. }), "{d:?}");
+        // the paper's strategy never does
+        let (d, _) = decide_fresh(&e, &goals, &r, Strategy::Paper);
+        assert!(matches!(d, Decision::Act { .. }), "{d:?}");
+    }
+
+    #[test]
+    fn a_drag_that_would_come_down_on_a_pillow_in_front_waits() {
+        // pillow 0 lies beyond R_P, its near long side facing the robot; pillow 1 lies 2 cm in
+        // front of that side, where the gripper comes down to reach in
+        let q = std::f64::consts::FRAC_PI_2;
+        let mover = est(0, 0.49, 0.0, q);
+        let front = est(1, 0.49 - 0.065 - 0.02 - 0.065, 0.0, q);
+        assert!(drag_lands_on_pillow(&mover, &[mover, front]));
+        // 12 cm further off, the gripper comes down on the blanket
+        let aside = est(1, front.pose.x_m - 0.12, 0.0, q);
+        assert!(!drag_lands_on_pillow(&mover, &[mover, aside]));
+        // beside the grasped side, out of the patch at every shift: no landing on it either
+        let beside = est(1, 0.49, 0.25, q);
+        assert!(!drag_lands_on_pillow(&mover, &[mover, beside]));
+        // the drag waits, though it could end clear of the other pillow (beside it)
+        let front = est(1, 0.31, 0.0, 0.0);
+        let e = [mover, front];
+        assert!(drag_lands_on_pillow(&mover, &e));
+        let goals = [BedPose::new(0.25, 0.20, q), BedPose::new(0.25, -0.20, 0.0)];
+        let (r, p) = (regions(), policy(Strategy::Default));
+        let aimed = spread_goals(&goals, &r, &p);
+        let Candidates::Ordered(c, goal_of) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default(), &[])
+        else {
+            panic!("finished");
+        };
+        assert_eq!(goal_of, vec![Some(0), Some(1)]);
+        let drag = c.iter().find(|c| c.index == 0).unwrap();
+        let Action::PillowDrag(d) = &drag.action else {
+            panic!("{drag:?}");
+        };
+        assert!(ends_clear(&mover, &d.target, &e), "{d:?}");
+        assert!(drag.blocked, "{drag:?}");
     }
 
     #[test]
@@ -3001,7 +3307,7 @@ mod tests {
         let unblocked: Vec<&Candidate> = ordered.iter().filter(|c| !c.blocked).collect();
         assert!(!unblocked.is_empty());
         for u in &unblocked {
-            let cost = plan_push_m(&all, &goals, &aimed, &r, &p, &tried, u, &clutter);
+            let cost = plan_cost(&all, &goals, &aimed, &r, &p, &tried, u, &clutter).total_m();
             assert!(cost >= LOST_COST_M, "pillow {}: {cost}", all[u.index].id);
         }
         let (d, _) = decide(&all, &goals, &r, &p, &tried, &clutter);
