@@ -44,7 +44,7 @@ impl Default for ClutterParams {
 }
 
 /// Whether `(x, y)` lies within `pillow`'s footprint grown by `margin_m`.
-fn near_pillow(pillow: &Estimate, x: f64, y: f64, margin_m: f64) -> bool {
+pub(crate) fn near_pillow(pillow: &Estimate, x: f64, y: f64, margin_m: f64) -> bool {
     let (dx, dy) = (x - pillow.pose.x_m, y - pillow.pose.y_m);
     let (s, c) = pillow.pose.theta_rad.sin_cos();
     let (along, across) = (c * dx + s * dy, -s * dx + c * dy);

@@ -603,12 +603,10 @@ fn drag_lands_on_pillow(mover: &Estimate, estimates: &[Estimate]) -> bool {
                 a.grasp_m[0] - a.yaw_rad.cos() * back,
                 a.grasp_m[1] - a.yaw_rad.sin() * back,
             );
-            estimates.iter().filter(|o| o.id != mover.id).any(|o| {
-                let (s, c) = o.pose.theta_rad.sin_cos();
-                let (dx, dy) = (x - o.pose.x_m, y - o.pose.y_m);
-                (c * dx + s * dy).abs() <= 0.5 * o.size.length_m + 0.01
-                    && (-s * dx + c * dy).abs() <= 0.5 * o.size.width_m + 0.01
-            })
+            estimates
+                .iter()
+                .filter(|o| o.id != mover.id)
+                .any(|o| crate::clutter::near_pillow(o, x, y, 0.01))
         })
     })
 }
@@ -866,17 +864,25 @@ pub fn decide(
         Candidates::Finished(goal_of) => return (Decision::Finished, goal_of),
         Candidates::Ordered(c, goal_of) => (c, goal_of),
     };
-    let pick = if policy.strategy == Strategy::Default && ordered.len() > 1 {
+    let cost = |c: &Candidate| plan_cost(estimates, goals, &aimed, regions, policy, tried, c, clutter);
+    // the pick, and (default) its plan's cost
+    let (pick, best) = if policy.strategy == Strategy::Default && ordered.len() > 1 {
         // the unblocked ones first (a blocked goal waits for the pillow on it)
         let unblocked = ordered.iter().filter(|c| !c.blocked).count();
         let mut pool = if unblocked > 0 { unblocked } else { ordered.len() };
-        let cost =
-            |c: &Candidate| plan_cost(estimates, goals, &aimed, regions, policy, tried, c, clutter).total_m();
-        let mut costs: Vec<f64> = ordered[..pool].iter().map(cost).collect();
-        let least = |costs: &[f64]| {
-            (0..costs.len()).fold(0, |best, k| if costs[k] + 1e-9 < costs[best] { k } else { best })
+        // `None`: not a choice
+        let mut costs: Vec<Option<PlanCost>> = ordered[..pool].iter().map(|c| Some(cost(c))).collect();
+        let total = |c: &Option<PlanCost>| c.map_or(f64::INFINITY, |c| c.total_m());
+        let least = |costs: &[Option<PlanCost>]| {
+            (0..costs.len()).fold(0, |best, k| {
+                if total(&costs[k]) + 1e-9 < total(&costs[best]) {
+                    k
+                } else {
+                    best
+                }
+            })
         };
-        if costs[least(&costs)] >= LOST_COST_M && pool < ordered.len() {
+        if total(&costs[least(&costs)]) >= LOST_COST_M && pool < ordered.len() {
             // every unblocked plan pushes a pillow off the bed or out of reach: a drag that
             // waits (its target cannot end clear) goes first if its plan loses none (seen on
             // the twin: the one unblocked Move slid a pillow through another, which the pillow
@@ -886,29 +892,27 @@ pub fn decide(
             costs.extend(ordered[pool..].iter().map(|c| {
                 drag_in_target(&estimates[c.index], &c.action, &aimed[c.goal], regions)
                     .map(|_| cost(c))
-                    .filter(|&m| m < LOST_COST_M)
-                    .unwrap_or(f64::INFINITY)
+                    .filter(|m| m.total_m() < LOST_COST_M)
             }));
             pool = ordered.len();
             tracing::debug!(
-                ?costs,
+                costs = ?costs.iter().map(total).collect::<Vec<_>>(),
                 "every unblocked plan loses a pillow: the waiting drags weighed too"
             );
         }
         // the least pushing plan; the greedy order among equals
         debug_assert_eq!(costs.len(), pool);
-        least(&costs)
+        let k = least(&costs);
+        (k, costs[k])
+    } else if policy.strategy == Strategy::Default {
+        (0, ordered.first().map(cost))
     } else {
-        0
+        (0, None)
     };
     // default: when even that plan loses a pillow, brings a drag's gripper down on one or
     // leaves a dragged pillow over another, a pillow moved aside first where the plan after it
     // does fewer of those and costs less
-    let best = (policy.strategy == Strategy::Default)
-        .then(|| ordered.get(pick))
-        .flatten()
-        .map(|c| plan_cost(estimates, goals, &aimed, regions, policy, tried, c, clutter))
-        .filter(|b| b.harms() > 0);
+    let best = best.filter(|b| b.harms() > 0);
     if let Some(best) = best
         && let Some((c, staged)) = make_way(
             estimates, goals, &aimed, regions, policy, tried, clutter, &goal_of,
@@ -1002,6 +1006,8 @@ fn make_way(
             pose: e.pose,
             size: e.size,
         };
+        let mut after = tried.clone();
+        after.made_way.push(e.id);
         for (_, p) in places
             .into_iter()
             .filter(|(_, p)| {
@@ -1016,8 +1022,6 @@ fn make_way(
                 action: offset_move(pillow, p, [0.0, 0.0], policy),
                 blocked: false,
             };
-            let mut after = tried.clone();
-            after.made_way.push(e.id);
             let cost = plan_cost(estimates, goals, aimed, regions, policy, &after, &c, clutter);
             if best
                 .as_ref()
@@ -1971,8 +1975,8 @@ pub async fn run_task(
             })
             .await?;
         if state == CommandState::Done {
-            if let (Action::PillowMove(_), Some(e), false) =
-                (&shown, estimates.iter().find(|e| e.id == pillow), aside)
+            if !aside
+                && let (Action::PillowMove(_), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow))
             {
                 last_move = Some((pillow, goal, e.pose));
             }
