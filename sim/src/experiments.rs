@@ -119,12 +119,22 @@ impl Bench {
     /// centre, slide by the centre's displacement to `target` while turning by the shorter
     /// orientation change, release, lift, and let the world settle.
     pub fn naive_move(&mut self, target: BedPose, grasp_offset_m: [f64; 2]) -> Result<(), BenchError> {
+        self.naive_move_at_depth(target, grasp_offset_m, 0.015)
+    }
+
+    /// [`Bench::naive_move`] with the fingertips `depth_m` below the pillow's true top.
+    pub fn naive_move_at_depth(
+        &mut self,
+        target: BedPose,
+        grasp_offset_m: [f64; 2],
+        depth_m: f64,
+    ) -> Result<(), BenchError> {
         let (from, top) = match self.world.truth().first() {
             Some(t) => (t.pose, t.top_z_m),
             None => return Ok(()),
         };
         let (gx, gy) = (from.x_m + grasp_offset_m[0], from.y_m + grasp_offset_m[1]);
-        let grasp_z = top - 0.015;
+        let grasp_z = top - depth_m;
         let yaw0 = from.theta_rad + FRAC_PI_2;
         let turn = half_turn_difference_rad(from.theta_rad, target.theta_rad);
         let steps = 8;

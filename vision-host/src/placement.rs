@@ -620,15 +620,77 @@ const LOST_OVERHANG_M: f64 = 0.03;
 /// pillowcases), for [`pushed`].
 const PUSH_CONE_RAD: f64 = 0.54;
 
+/// The footprint [`meets`] compares at 0.9 scale, for [`pushed`].
+fn mover_size(mover: &Estimate, other: &Estimate) -> (f64, f64) {
+    (
+        0.9 * mover.size.length_m.max(other.size.length_m),
+        0.9 * mover.size.width_m.max(other.size.width_m),
+    )
+}
+
+/// The normal (radians, pointing from the mover at `at` to the pillow at `other`, both of
+/// footprint `size`) of the contact a motion along `motion_rad` made: of the four
+/// separating-axis directions (each footprint's two axes), the one the motion crossed last
+/// into overlap, that is the least overlap per unit of motion along it; where the motion
+/// approaches along none, or the two overlapped before the slide's `travelled_m` began, the
+/// least overlap (the separating-axis normal).
+fn contact_normal_rad(
+    at: &BedPose,
+    other: &BedPose,
+    size: (f64, f64),
+    motion_rad: f64,
+    travelled_m: f64,
+) -> f64 {
+    let half = (size.0 / 2.0, size.1 / 2.0);
+    let (mx, my) = (motion_rad.cos(), motion_rad.sin());
+    let (dx, dy) = (other.x_m - at.x_m, other.y_m - at.y_m);
+    // the half extent along axis (ux, uy) of a footprint at angle theta
+    let extent = |theta: f64, ux: f64, uy: f64| {
+        let (s, c) = theta.sin_cos();
+        half.0 * (c * ux + s * uy).abs() + half.1 * (-s * ux + c * uy).abs()
+    };
+    let mut by_motion: Option<(f64, f64)> = None;
+    let mut by_overlap: Option<(f64, f64)> = None;
+    for theta in [at.theta_rad, other.theta_rad] {
+        for a in [theta, theta + std::f64::consts::FRAC_PI_2] {
+            let (mut ux, mut uy) = (a.cos(), a.sin());
+            if ux * dx + uy * dy < 0.0 {
+                (ux, uy) = (-ux, -uy);
+            }
+            let overlap =
+                extent(at.theta_rad, ux, uy) + extent(other.theta_rad, ux, uy) - (ux * dx + uy * dy);
+            let angle = uy.atan2(ux);
+            if by_overlap.is_none_or(|(o, _)| overlap < o) {
+                by_overlap = Some((overlap, angle));
+            }
+            let approach = mx * ux + my * uy;
+            if approach > 1e-6 {
+                let t = overlap.max(0.0) / approach;
+                if by_motion.is_none_or(|(b, _)| t < b) {
+                    by_motion = Some((t, angle));
+                }
+            }
+        }
+    }
+    by_motion
+        .filter(|(t, _)| *t <= travelled_m + 1e-9)
+        .or(by_overlap)
+        .map_or(dy.atan2(dx), |(_, a)| a)
+}
+
 /// Where the others end after `mover` slides through `poses` (from [`sweep_poses`]): a
 /// quasi-static push. At each step a pillow the footprint meets (as [`weighted_overlap_m`]) is
 /// moved 5 mm at a time until they no longer meet (10 cm a step at most): along the mover's
-/// motion while that lies within the friction cone of the contact's normal (taken from the
-/// mover's centre to the pillow's), else along the cone's edge nearest the motion. So a pillow
-/// met head-on rides ahead of the mover for the rest of the slide, and one met at the side is
-/// pushed aside and let go (one met by a turn, or behind, along the normal). Seen on the twin:
-/// a drag met a pillow placed near its line and carried it 20 cm, over the bed's near edge,
-/// where the two footprints overlapped for half that.
+/// motion while that lies within the friction cone of the contact's normal, else along the
+/// cone's edge nearest the motion. The normal is that of the face the motion met first
+/// ([`contact_normal_rad`]), so a pillow met by the mover's leading face rides ahead of it for
+/// the rest of the slide, even where the two overlap by a corner, and one met by the mover's
+/// side is pushed aside and let go (one met by a turn in place, along the line between the
+/// centres). Seen on the twin: a drag met a pillow placed near its line and carried it 20 cm,
+/// over the bed's near edge, where the two footprints overlapped for half that; and in
+/// `sim/examples/clip_push.rs`, a 20 × 13 cm pillow slid 23 cm across its long axis carried a
+/// pillow whose end it overlapped by 0.5-6.5 cm 25-38 cm along, over the near edge, where the
+/// centre-to-centre normal this model used before let it go after 1-4 cm.
 fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Estimate> {
     let mut out = estimates.to_vec();
     let mut prev = mover.pose;
@@ -640,7 +702,17 @@ fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Es
             if !meets(at, mover, e, 0.9, 0.0) {
                 continue;
             }
-            let normal = (e.pose.y_m - at.y_m).atan2(e.pose.x_m - at.x_m);
+            let normal = if moves {
+                contact_normal_rad(
+                    at,
+                    &e.pose,
+                    mover_size(mover, e),
+                    motion,
+                    mover.pose.distance_m(at),
+                )
+            } else {
+                (e.pose.y_m - at.y_m).atan2(e.pose.x_m - at.x_m)
+            };
             let off = pillow_protocol::geometry::wrap_full_turn_rad(motion - normal);
             let dir = if !moves || off.abs() >= std::f64::consts::FRAC_PI_2 {
                 normal
@@ -1530,6 +1602,27 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
         .seen
         .iter()
         .filter_map(|s| {
+            let d = &s.detection;
+            match &s.fit {
+                Ok(f) => tracing::trace!(
+                    class = d.class_id,
+                    confidence = d.confidence,
+                    cx_px = d.cx_px,
+                    cy_px = d.cy_px,
+                    w_px = d.w_px,
+                    h_px = d.h_px,
+                    x_m = f.x_m,
+                    y_m = f.y_m,
+                    theta_deg = f.theta_rad.to_degrees(),
+                    length_m = f.length_m,
+                    width_m = f.width_m,
+                    "detection fitted"
+                ),
+                Err(e) => tracing::trace!(
+                    class = d.class_id, confidence = d.confidence, cx_px = d.cx_px, cy_px = d.cy_px,
+                    w_px = d.w_px, h_px = d.h_px, error = %e, "detection not fitted"
+                ),
+            }
             let f: &PillowFit = s.fit.as_ref().ok()?;
             let pose = BedPose::new(f.x_m, f.y_m, f.theta_rad);
             let size = fit_size(f, default_height_m)?;
@@ -2164,10 +2257,11 @@ mod tests {
 
     #[test]
     fn the_default_strategy_first_moves_a_pillow_whose_slide_pushes_no_other() {
-        // pillow 0's straight slide to its goal passes through pillow 1; pillow 1's is clear
+        // pillow 0's straight slide to its goal passes through pillow 1; pillow 1's is clear,
+        // and once it is on its goal, pillow 0's slide passes clear of it
         let half_turn = std::f64::consts::FRAC_PI_2;
-        let estimates = [est(0, 0.30, 0.25, 0.0), est(1, 0.30, 0.0, half_turn)];
-        let goals = [BedPose::new(0.30, -0.25, 0.0), BedPose::new(0.20, 0.0, half_turn)];
+        let estimates = [est(0, 0.36, 0.25, 0.0), est(1, 0.30, 0.0, half_turn)];
+        let goals = [BedPose::new(0.36, -0.25, 0.0), BedPose::new(0.20, 0.0, half_turn)];
         assert!(path_crosses(&estimates[0], &goals[0], &estimates, &[]));
         assert!(!path_crosses(&estimates[1], &goals[1], &estimates, &[]));
         let r = regions();
@@ -3160,7 +3254,7 @@ mod tests {
     }
 
     #[test]
-    fn a_pillow_met_head_on_rides_ahead_and_one_met_at_the_side_is_pushed_aside() {
+    fn a_pillow_met_by_the_leading_face_rides_ahead_even_by_a_corner_and_one_alongside_is_pushed_aside() {
         // the mover's long axis across its slide from x 0.45 to 0.20
         let half_turn = std::f64::consts::FRAC_PI_2;
         let mover = est(0, 0.45, 0.0, half_turn);
@@ -3176,9 +3270,22 @@ mod tests {
         // head-on: carried ahead for the rest of the slide, about 17 cm, without turning aside
         let (dx, dy) = moved(est(1, 0.30, 0.0, 0.0));
         assert!(dx < -0.14 && dy.abs() < 0.005, "{dx} {dy}");
-        // met at the mover's end: pushed aside a little and let go
+        // met by a corner of the mover's leading face: carried ahead too (on the twin, in
+        // sim/examples/clip_push.rs, 36 cm), where the line between the centres would have
+        // pushed it aside and let it go
         let (dx, dy) = moved(est(1, 0.30, 0.14, 0.0));
-        assert!(dx.hypot(dy) < 0.04 && dy > 0.0, "{dx} {dy}");
+        assert!(dx < -0.14 && dy.abs() < 0.005, "{dx} {dy}");
+        // lying beside the mover's side at the start (the mover's long axis along its slide):
+        // pushed aside a little and let go
+        let along = est(0, 0.45, 0.0, 0.0);
+        let to = BedPose::new(0.30, 0.0, 0.0);
+        let after = pushed(
+            &along,
+            &sweep_poses(&along, &to).0,
+            &[along, est(1, 0.40, 0.11, 0.0)],
+        );
+        let (dx, dy) = (after[1].pose.x_m - 0.40, after[1].pose.y_m - 0.11);
+        assert!(dx.abs() < 0.005 && dy > 0.0 && dy < 0.02, "{dx} {dy}");
         // clear of the slide: not moved
         assert_eq!(moved(est(1, 0.30, 0.25, 0.0)), (0.0, 0.0));
     }
