@@ -232,6 +232,37 @@ fn at_one_brightness(rgb: [f32; 3]) -> [f32; 3] {
     rgb.map(|c| c * k)
 }
 
+/// The 4-connected cells from `start` within the window `(u0, u1, v0, v1)` (half-open) for
+/// which `inside` holds, marking each in `label` (the window's cells, row-major); `start` is
+/// taken as inside. Depth-first, neighbours left, right, up, down.
+fn flood4(
+    start: (usize, usize),
+    (u0, u1, v0, v1): (usize, usize, usize, usize),
+    label: &mut [bool],
+    inside: &impl Fn(usize, usize) -> bool,
+) -> Vec<(usize, usize)> {
+    let cw = u1 - u0;
+    let mut stack = vec![start];
+    let mut part = Vec::new();
+    label[(start.1 - v0) * cw + (start.0 - u0)] = true;
+    while let Some((u, v)) = stack.pop() {
+        part.push((u, v));
+        for (du, dv) in [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)] {
+            let (nu, nv) = (u as isize + du, v as isize + dv);
+            if nu < u0 as isize || nu >= u1 as isize || nv < v0 as isize || nv >= v1 as isize {
+                continue;
+            }
+            let (nu, nv) = (nu as usize, nv as usize);
+            let k = (nv - v0) * cw + (nu - u0);
+            if !label[k] && inside(nu, nv) {
+                label[k] = true;
+                stack.push((nu, nv));
+            }
+        }
+    }
+    part
+}
+
 /// Height-based segmentation and a minimum-area rectangle (this project's estimator).
 pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, OrientationError> {
     const MIN_HEIGHT_M: f32 = 0.02;
@@ -340,27 +371,8 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     // connected parts of the mask in the window: the one at the centre, plus parts a strip of
     // clutter (a fold lying across the pillow) has cut off, when they lie (90%) inside the
     // detection box and are not tiny — a touching neighbour of the same colour sticks out
-    let flood = |start: (usize, usize), label: &mut Vec<bool>| {
-        let mut stack = vec![start];
-        let mut part = Vec::new();
-        label[(start.1 - v0) * cw + (start.0 - u0)] = true;
-        while let Some((u, v)) = stack.pop() {
-            part.push((u, v));
-            for (du, dv) in [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)] {
-                let (nu, nv) = (u as isize + du, v as isize + dv);
-                if nu < u0 as isize || nu >= u1 as isize || nv < v0 as isize || nv >= v1 as isize {
-                    continue;
-                }
-                let (nu, nv) = (nu as usize, nv as usize);
-                let k = (nv - v0) * cw + (nu - u0);
-                if !label[k] && inside(nu, nv) {
-                    label[k] = true;
-                    stack.push((nu, nv));
-                }
-            }
-        }
-        part
-    };
+    let flood =
+        |start: (usize, usize), label: &mut Vec<bool>| flood4(start, (u0, u1, v0, v1), label, &inside);
     let mut cells = flood(seed, &mut label);
     let main = cells.len();
     for v in v0..v1 {
@@ -416,6 +428,97 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     })
 }
 
+/// The box round a second pillow inside detection box `b` beside the pillow `fit` took: the
+/// largest 4-connected part of the cells at least 0.6 × the fit's height (3 cm at least) that
+/// lie in the box and more than 1.5 cm outside the fit's footprint, followed up to 1.3 × the
+/// box, when it covers at least [`SECOND_PILLOW_MIN_AREA_M2`] and its mean colour lies
+/// [`SECOND_PILLOW_MIN_COLOUR_APART`] from the fit's; its bounding box. `None` otherwise. Seen on the twin (four-pillow seeds 73 and 163): every box the detector proposed
+/// for two touching pillows of two colours spanned both, and the fit took the one of the box's
+/// dominant colour; the other was lost from view.
+pub fn second_pillow_box(o: &Overhead, b: &BoxPx, fit: &PillowFit) -> Option<BoxPx> {
+    let (u0, u1, v0, v1) = clip(o, b, 1.0).ok()?;
+    let (w0, w1, x0, x1) = clip(o, b, 1.3).ok()?;
+    let cut = (0.6 * fit.height_m).max(0.03) as f32;
+    let (s, c) = fit.theta_rad.sin_cos();
+    let outside = |u: usize, v: usize| {
+        let [x, y] = o.grid.robot_from_pixel(u as f64, v as f64);
+        let (dx, dy) = (x - fit.x_m, y - fit.y_m);
+        let (along, across) = (c * dx + s * dy, -s * dx + c * dy);
+        along.abs() > 0.5 * fit.length_m + 0.015 || across.abs() > 0.5 * fit.width_m + 0.015
+    };
+    let (cw, ch) = (w1 - w0, x1 - x0);
+    let high = |u: usize, v: usize| o.height_at(u, v).is_some_and(|h| h >= cut);
+    let candidate = |u: usize, v: usize| high(u, v) && outside(u, v);
+    let colour = |u: usize, v: usize| {
+        let k = 3 * (v * o.grid.width_px + u);
+        at_one_brightness([o.rgb[k] as f32, o.rgb[k + 1] as f32, o.rgb[k + 2] as f32])
+    };
+    let add = |sum: &mut [f64; 4], c: [f32; 3]| {
+        for (k, x) in c.iter().enumerate() {
+            sum[k] += *x as f64;
+        }
+        sum[3] += 1.0;
+    };
+    // the fit's own colour: the mean of the high cells in the box inside its footprint
+    let mut own = [0.0f64; 4];
+    for v in v0..v1 {
+        for u in u0..u1 {
+            if high(u, v) && !outside(u, v) {
+                add(&mut own, colour(u, v));
+            }
+        }
+    }
+    let mut seen = vec![false; cw * ch];
+    let mut best: Option<(usize, [usize; 4], [f64; 4])> = None;
+    for v in v0..v1 {
+        for u in u0..u1 {
+            if seen[(v - x0) * cw + (u - w0)] || !candidate(u, v) {
+                continue;
+            }
+            let part = flood4((u, v), (w0, w1, x0, x1), &mut seen, &candidate);
+            let (mut bounds, mut sum) = ([u, u, v, v], [0.0f64; 4]);
+            for &(pu, pv) in &part {
+                add(&mut sum, colour(pu, pv));
+                bounds = [
+                    bounds[0].min(pu),
+                    bounds[1].max(pu),
+                    bounds[2].min(pv),
+                    bounds[3].max(pv),
+                ];
+            }
+            let count = part.len();
+            if best.is_none_or(|(n, _, _)| count > n) {
+                best = Some((count, bounds, sum));
+            }
+        }
+    }
+    let res = o.grid.resolution_m;
+    let (count, [ua, ub, va, vb], sum) = best?;
+    // another colour than the fit's (the same colour would have joined its segment, or is
+    // the same pillow's part the segment left out)
+    let mean = |s: &[f64; 4]| [s[0] / s[3].max(1.0), s[1] / s[3].max(1.0), s[2] / s[3].max(1.0)];
+    let (a, b) = (mean(&own), mean(&sum));
+    let apart = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    (own[3] > 0.0
+        && apart >= SECOND_PILLOW_MIN_COLOUR_APART
+        && count as f64 * res * res >= SECOND_PILLOW_MIN_AREA_M2)
+        .then(|| BoxPx {
+            cx: (ua + ub + 1) as f64 / 2.0,
+            cy: (va + vb + 1) as f64 / 2.0,
+            w: (ub + 1 - ua) as f64,
+            h: (vb + 1 - va) as f64,
+        })
+}
+
+/// The least area (m²) of the part beside a fit that [`second_pillow_box`] takes for a second
+/// pillow: 35% of a 20 × 13 cm pillow (the twin's toys cover at most 6 × 4 cm).
+pub const SECOND_PILLOW_MIN_AREA_M2: f64 = 0.35 * 0.20 * 0.13;
+
+/// How far apart (RGB at one brightness) the mean colours of the part beside a fit and of the
+/// fit must be for [`second_pillow_box`]: the least tolerance of the default estimator's own
+/// colour test.
+pub const SECOND_PILLOW_MIN_COLOUR_APART: f64 = 40.0;
+
 /// Runs the chosen estimator.
 pub fn estimate(method: Method, o: &Overhead, b: &BoxPx) -> Result<PillowFit, OrientationError> {
     match method {
@@ -427,6 +530,70 @@ pub fn estimate(method: Method, o: &Overhead, b: &BoxPx) -> Result<PillowFit, Or
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::r2o::OverheadGrid;
+
+    /// A flat grey bed 0.4 × 0.6 m in 2 mm cells with pillows (x, y, half length along x,
+    /// half width along y, colour) 7 cm high on it.
+    fn overhead(pillows: &[(f64, f64, f64, f64, [u8; 3])]) -> Overhead {
+        let grid = OverheadGrid {
+            x_max_m: 0.6,
+            y_max_m: 0.3,
+            resolution_m: 0.002,
+            width_px: 300,
+            height_px: 200,
+            bed_top_z_m: 0.0,
+        };
+        let mut height_m = vec![0.002f32; 300 * 200];
+        let mut rgb = vec![128u8; 300 * 200 * 3];
+        for i in 0..300 * 200 {
+            let [x, y] = grid.robot_from_pixel((i % 300) as f64, (i / 300) as f64);
+            for (px, py, hl, hw, c) in pillows {
+                if (x - px).abs() <= *hl && (y - py).abs() <= *hw {
+                    height_m[i] = 0.07;
+                    rgb[3 * i..3 * i + 3].copy_from_slice(c);
+                }
+            }
+        }
+        Overhead { grid, rgb, height_m }
+    }
+
+    /// The detection box (pixels) round robot-frame x0..x1, y0..y1.
+    fn box_round(o: &Overhead, x0: f64, x1: f64, y0: f64, y1: f64) -> BoxPx {
+        let r = o.grid.resolution_m;
+        let (u0, u1) = ((o.grid.y_max_m - y1) / r, (o.grid.y_max_m - y0) / r);
+        let (v0, v1) = ((o.grid.x_max_m - x1) / r, (o.grid.x_max_m - x0) / r);
+        BoxPx {
+            cx: (u0 + u1) / 2.0,
+            cy: (v0 + v1) / 2.0,
+            w: u1 - u0,
+            h: v1 - v0,
+        }
+    }
+
+    #[test]
+    fn a_second_pillow_of_another_colour_in_the_box_is_found_and_one_of_the_same_colour_is_not() {
+        let (green, orange) = ([40u8, 160, 60], [220u8, 120, 30]);
+        // two 20 × 13 cm pillows side by side, touching, one box round both (as seeds 73 and
+        // 163's detector gave), more of the box's middle green
+        let o = overhead(&[(0.3, 0.0, 0.1, 0.065, green), (0.3, 0.13, 0.1, 0.065, orange)]);
+        let b = box_round(&o, 0.19, 0.41, -0.075, 0.16);
+        let first = default_estimate(&o, &b).unwrap();
+        assert!(first.y_m.abs() < 0.01, "{first:?}");
+        let second = second_pillow_box(&o, &b, &first).expect("the orange pillow");
+        let fit = default_estimate(&o, &second).unwrap();
+        assert!(
+            (fit.x_m - 0.3).abs() < 0.01 && (fit.y_m - 0.13).abs() < 0.01 && fit.width_m > 0.08,
+            "{fit:?}"
+        );
+        // the orange pillow's own box: nothing beside it
+        let own = box_round(&o, 0.19, 0.41, 0.06, 0.2);
+        let alone = default_estimate(&o, &own).unwrap();
+        assert_eq!(second_pillow_box(&o, &own, &alone), None);
+        // two of one colour are one segment, and nothing is left beside it
+        let same = overhead(&[(0.3, 0.0, 0.1, 0.065, green), (0.3, 0.13, 0.1, 0.065, green)]);
+        let merged = default_estimate(&same, &b).unwrap();
+        assert_eq!(second_pillow_box(&same, &b, &merged), None);
+    }
 
     #[test]
     fn min_area_rect_of_a_rotated_rectangle() {

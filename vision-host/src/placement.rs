@@ -1596,9 +1596,44 @@ fn look_again(in_view: usize, last_seen: usize, most_seen: usize, ends: bool, re
     (in_view < last_seen || (ends && in_view < most_seen)) && relooks < 2
 }
 
-/// Estimates from a perceived frame (failed orientation estimates are left out).
-pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, PillowSize, f32)> {
-    let fits: Vec<(BedPose, PillowSize, f32)> = p
+/// The least fit (length, width) taken for a second pillow in another pillow's box
+/// ([`estimates_of`]): 80% of a 20 × 13 cm pillow. Seen on the twin: fits of a pillow's end or
+/// side in a neighbour's box, 11-19 × 8.5-9 cm and 15 × 12 cm, beside whole ones of 20 × 13 cm;
+/// one such phantom, when no longer seen, ended a task as a pillow lost (four-pillow seed 8).
+pub const SECOND_PILLOW_MIN_M: (f64, f64) = (0.16, 0.104);
+
+/// Estimates from a perceived frame (failed orientation estimates are left out). With
+/// `second_pillows` (the default strategy), a second pillow beside the one a box's fit took,
+/// inside that box ([`crate::orientation::second_pillow_box`]), is fitted too, at the box's
+/// confidence, when the fit is of a whole pillow ([`SECOND_PILLOW_MIN_M`]); [`distinct`] then
+/// merges it with the fit of any box of its own.
+pub fn estimates_of(
+    p: &Perceived,
+    default_height_m: f64,
+    second_pillows: bool,
+) -> Vec<(BedPose, PillowSize, f32)> {
+    let second = |s: &crate::pipeline::Seen| -> Option<(BedPose, PillowSize, f32)> {
+        let f = s.fit.as_ref().ok()?;
+        let b = crate::orientation::second_pillow_box(&p.overhead, &s.box_px(), f)?;
+        let g = crate::orientation::default_estimate(&p.overhead, &b).ok()?;
+        // a whole pillow only: a part of one (a pillow's end in another's box, seen on the
+        // twin fitted 11 × 9 cm) would be a phantom where that pillow's own box is missed
+        if g.length_m < SECOND_PILLOW_MIN_M.0 || g.width_m < SECOND_PILLOW_MIN_M.1 {
+            return None;
+        }
+        let pose = BedPose::new(g.x_m, g.y_m, g.theta_rad);
+        let size = fit_size(&g, default_height_m)?;
+        tracing::trace!(
+            x_m = g.x_m,
+            y_m = g.y_m,
+            theta_deg = g.theta_rad.to_degrees(),
+            length_m = g.length_m,
+            width_m = g.width_m,
+            "a second pillow beside the fit in its box"
+        );
+        pose.is_finite().then_some((pose, size, s.detection.confidence))
+    };
+    let mut fits: Vec<(BedPose, PillowSize, f32)> = p
         .seen
         .iter()
         .filter_map(|s| {
@@ -1629,6 +1664,10 @@ pub fn estimates_of(p: &Perceived, default_height_m: f64) -> Vec<(BedPose, Pillo
             pose.is_finite().then_some((pose, size, s.detection.confidence))
         })
         .collect();
+    if second_pillows {
+        let beside: Vec<_> = p.seen.iter().filter_map(second).collect();
+        fits.extend(beside);
+    }
     distinct(fits)
 }
 
@@ -1812,7 +1851,7 @@ pub async fn run_task(
         .await
         .map_err(|e| TaskError::Perception(e.to_string()))?
         .map_err(TaskError::Perception)?;
-        let mut raw = estimates_of(&perceived, default_height);
+        let mut raw = estimates_of(&perceived, default_height, task.strategy == Strategy::Default);
         if task.strategy == Strategy::Paper {
             // The paper's pillows are known objects; its OE-CV mask (colour + PCA) gives the
             // orientation only, and the mask's extent (the sides and the shadow in view) is
