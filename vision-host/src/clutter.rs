@@ -157,12 +157,17 @@ pub struct LandingParams {
     pub obstructed_m: f64,
     /// ...and another shift is taken when its patch is not obstructed and this much lower.
     pub better_by_m: f64,
+    /// Where every patch is obstructed: the grasp moves this far along the edge, the way whose
+    /// patch is lower (the edge keeps it [`niryo_one::regions::DRAG_CORNER_CLEARANCE_M`] from
+    /// the corners).
+    pub last_resort_m: f64,
 }
 
 impl Default for LandingParams {
     fn default() -> LandingParams {
         LandingParams {
             shifts_m: vec![0.0, 0.04, -0.04, 0.06, -0.06],
+            last_resort_m: 0.07,
             from_edge_m: 0.005,
             to_edge_m: 0.035,
             half_width_m: 0.02,
@@ -171,6 +176,24 @@ impl Default for LandingParams {
             better_by_m: 0.01,
         }
     }
+}
+
+/// The ways a drag's side grasp can reach `pillow`, the grasp moved `shift_m` along its edge
+/// ([`niryo_one::regions::drag_approaches`], which the edge plans with).
+fn approaches(
+    pillow: &pillow_protocol::host_to_edge::PillowRef,
+    inset_m: f64,
+    shift_m: f64,
+) -> Vec<niryo_one::regions::DragApproach> {
+    let p = &pillow.pose;
+    niryo_one::regions::drag_approaches(
+        [p.x_m, p.y_m],
+        p.theta_rad,
+        pillow.size.length_m,
+        pillow.size.width_m,
+        inset_m,
+        shift_m,
+    )
 }
 
 /// How high what lies in front of `pillow`'s edge stands where a drag's gripper comes down
@@ -185,45 +208,37 @@ pub fn landing_height_m(
     shift_m: f64,
     params: &LandingParams,
 ) -> Option<f64> {
-    let p = &pillow.pose;
     let grid = &overhead.grid;
     let step = grid.resolution_m;
-    niryo_one::regions::drag_approaches(
-        [p.x_m, p.y_m],
-        p.theta_rad,
-        pillow.size.length_m,
-        pillow.size.width_m,
-        inset_m,
-        shift_m,
-    )
-    .iter()
-    .filter_map(|a| {
-        // the approach direction; the patch lies behind the grasp point, across it
-        let (ux, uy) = (a.yaw_rad.cos(), a.yaw_rad.sin());
-        let [gx, gy] = a.grasp_m;
-        let mut heights: Vec<f32> = Vec::new();
-        let mut back = inset_m + params.from_edge_m;
-        while back <= inset_m + params.to_edge_m + 1e-9 {
-            let mut side = -params.half_width_m;
-            while side <= params.half_width_m + 1e-9 {
-                let (x, y) = (gx - ux * back + uy * side, gy - uy * back - ux * side);
-                let [u, v] = grid.pixel_from_robot(x, y);
-                let (u, v) = (u.round(), v.round());
-                if u >= 0.0 && v >= 0.0 && (u as usize) < grid.width_px && (v as usize) < grid.height_px {
-                    heights.extend(overhead.height_at(u as usize, v as usize));
+    approaches(pillow, inset_m, shift_m)
+        .iter()
+        .filter_map(|a| {
+            // the approach direction; the patch lies behind the grasp point, across it
+            let (ux, uy) = (a.yaw_rad.cos(), a.yaw_rad.sin());
+            let [gx, gy] = a.grasp_m;
+            let mut heights: Vec<f32> = Vec::new();
+            let mut back = inset_m + params.from_edge_m;
+            while back <= inset_m + params.to_edge_m + 1e-9 {
+                let mut side = -params.half_width_m;
+                while side <= params.half_width_m + 1e-9 {
+                    let (x, y) = (gx - ux * back + uy * side, gy - uy * back - ux * side);
+                    let [u, v] = grid.pixel_from_robot(x, y);
+                    let (u, v) = (u.round(), v.round());
+                    if u >= 0.0 && v >= 0.0 && (u as usize) < grid.width_px && (v as usize) < grid.height_px {
+                        heights.extend(overhead.height_at(u as usize, v as usize));
+                    }
+                    side += step;
                 }
-                side += step;
+                back += step;
             }
-            back += step;
-        }
-        if heights.is_empty() {
-            return None;
-        }
-        heights.sort_by(|a, b| b.total_cmp(a));
-        let k = ((heights.len() as f64 * params.top_share) as usize).min(heights.len() - 1);
-        Some(f64::from(heights[k]))
-    })
-    .reduce(f64::max)
+            if heights.is_empty() {
+                return None;
+            }
+            heights.sort_by(|a, b| b.total_cmp(a));
+            let k = ((heights.len() as f64 * params.top_share) as usize).min(heights.len() - 1);
+            Some(f64::from(heights[k]))
+        })
+        .reduce(f64::max)
 }
 
 /// Where a drag's side grasp comes down ([`drag_landing`]).
@@ -239,21 +254,38 @@ pub struct Landing {
 /// Where along its grasped edge a drag of `pillow` should grasp: the edge's middle (0), unless
 /// something stands raised in front of it there ([`LandingParams::obstructed_m`]) and the
 /// patch in front of another of [`LandingParams::shifts_m`] is clear and clearly lower; then
-/// the lowest (the nearest the middle of equals). Seen on the twin: moved to where the patch
-/// was lower but still raised (4.5 cm), the fingers closed on nothing where the middle's grasp
-/// had held. Seen on the twin: a blanket fold draped over the
-/// pillow's edge, where the gripper came down and reached in, was shoved into the pillow, the
-/// fingers closed on nothing and the pillow was pushed 2 cm further out, drag after drag.
+/// the lowest (the nearest the middle of equals). Seen on the twin: a blanket fold draped over
+/// the pillow's edge, where the gripper came down and reached in, was shoved into the pillow,
+/// the fingers closed on nothing and the pillow was pushed 2 cm further out, drag after drag.
+/// Where no shift's patch is clear, the grasp moves [`LandingParams::last_resort_m`] along the
+/// edge (at most half the pillow's longer side, which the edge allows), the way whose patch is
+/// lower, where that is no higher than the middle's; else the middle. Seen on the twin: in the
+/// four-pillow seeds 98, 149, 197, 257 and 289, drags whose every patch to ±6 cm stood 4-8 cm
+/// high left their pillow 2-5 cm further out, beyond R_A; replayed in-process on 2026-12-20,
+/// grasps 7 cm along held in 98, 107 and 149 (docs/benchmarks.md).
+/// `avoid_m`: shifts whose drags left the pillow where it was ([`crate::placement::Tried`]);
+/// where the choice comes to the grasp point of one of them (the edge clamps a shift to
+/// [`niryo_one::regions::DRAG_CORNER_CLEARANCE_M`] from the corners), the lowest patch of a
+/// shift not among them is taken instead, the nearest the middle of equals.
 pub fn drag_landing(
     overhead: &Overhead,
     pillow: &pillow_protocol::host_to_edge::PillowRef,
     inset_m: f64,
     params: &LandingParams,
+    avoid_m: &[f64],
 ) -> Landing {
     let at = |s: f64| landing_height_m(overhead, pillow, inset_m, s, params);
+    // a shift the edge clamps onto the grasp point of one avoided is avoided too
+    let grasp = |s: f64| approaches(pillow, inset_m, s).first().map(|a| a.grasp_m);
+    let avoided = |s: f64| {
+        avoid_m.iter().any(|&a| match (grasp(a), grasp(s)) {
+            (Some(g), Some(h)) => (g[0] - h[0]).hypot(g[1] - h[1]) < 0.005,
+            _ => (a - s).abs() < 1e-9,
+        })
+    };
     let middle = at(0.0);
     let mut heights_m = vec![(0.0, middle)];
-    let Some(middle) = middle.filter(|h| *h >= params.obstructed_m) else {
+    let Some(middle) = middle.filter(|h| *h >= params.obstructed_m || avoided(0.0)) else {
         return Landing {
             shift_m: 0.0,
             heights_m,
@@ -269,11 +301,45 @@ pub fn drag_landing(
             (best, lowest) = (s, h);
         }
     }
-    let clear = lowest < params.obstructed_m && lowest <= middle - params.better_by_m;
-    Landing {
-        shift_m: if clear { best } else { 0.0 },
-        heights_m,
+    let mut chosen = if lowest < params.obstructed_m && lowest <= middle - params.better_by_m {
+        Some(best)
+    } else {
+        None
+    };
+    // raised everywhere along the edge: the last resort either way whose patch is no higher
+    // than the middle's, the lower of the two
+    // (the edge refuses a shift beyond half the pillow's longer side)
+    let farthest = params
+        .last_resort_m
+        .min(0.5 * pillow.size.length_m.max(pillow.size.width_m) - 1e-3);
+    for s in [farthest, -farthest] {
+        heights_m.push((s, at(s)));
     }
+    if chosen.is_none() && middle >= params.obstructed_m {
+        chosen = heights_m[heights_m.len() - 2..]
+            .iter()
+            .filter_map(|&(s, h)| h.filter(|h| *h <= middle).map(|h| (s, h)))
+            .fold(None::<(f64, f64)>, |b, (s, h)| match b {
+                Some((_, low)) if low <= h => b,
+                _ => Some((s, h)),
+            })
+            .map(|(s, _)| s);
+    }
+    let mut shift_m = chosen.unwrap_or(0.0);
+    if avoided(shift_m) {
+        // a drag grasped there left the pillow where it was: the lowest patch not tried yet
+        // (the nearest the middle of equals), else where it was
+        shift_m = heights_m
+            .iter()
+            .filter(|(s, _)| !avoided(*s))
+            .filter_map(|&(s, h)| h.map(|h| (s, h)))
+            .fold(None::<(f64, f64)>, |b, (s, h)| match b {
+                Some((_, low)) if low <= h + 1e-9 => b,
+                _ => Some((s, h)),
+            })
+            .map_or(shift_m, |(s, _)| s);
+    }
+    Landing { shift_m, heights_m }
 }
 
 #[cfg(test)]
@@ -359,7 +425,7 @@ mod tests {
         let params = LandingParams::default();
         // a fold draped over the edge's middle down to the bed, 7 cm wide, 6 cm high
         let draped = overhead(&[body, (0.37, 0.0, 0.035, 0.06)]);
-        let l = drag_landing(&draped, &pillow, inset, &params);
+        let l = drag_landing(&draped, &pillow, inset, &params, &[]);
         assert_eq!(l.shift_m, 0.06, "{l:?}");
         assert!(l.heights_m[0].1.is_some_and(|h| (h - 0.06).abs() < 1e-6), "{l:?}");
         // 4 cm either way the patch still meets the fold's side
@@ -369,13 +435,25 @@ mod tests {
         }
         // draped to one side of the middle: the grasp moves the other way
         let aside = overhead(&[body, (0.37, -0.03, 0.035, 0.06)]);
-        assert_eq!(drag_landing(&aside, &pillow, inset, &params).shift_m, -0.04);
+        assert_eq!(drag_landing(&aside, &pillow, inset, &params, &[]).shift_m, -0.04);
+        // a drag grasped there left the pillow where it was: the lowest patch not tried yet
+        let l = drag_landing(&draped, &pillow, inset, &params, &[0.06]);
+        assert_eq!(l.shift_m, -0.06, "{l:?}");
         // a flat fold (0.8 cm) or nothing in front: the paper's middle, and only it is looked at
         for o in [overhead(&[body, (0.37, 0.0, 0.035, 0.008)]), overhead(&[body])] {
-            let l = drag_landing(&o, &pillow, inset, &params);
+            let l = drag_landing(&o, &pillow, inset, &params, &[]);
             assert_eq!(l.shift_m, 0.0, "{l:?}");
             assert_eq!(l.heights_m.len(), 1, "{l:?}");
         }
+        // nothing in front, but the middle's drag left the pillow where it was: 4 cm along
+        let l = drag_landing(&overhead(&[body]), &pillow, inset, &params, &[0.0]);
+        assert_eq!(l.shift_m, 0.04, "{l:?}");
+        // the short side facing the base: ±4 cm and beyond come to the same grasp, 3 cm from
+        // the corner; once that left the pillow where it was, the other way
+        let mut end_on = pillow;
+        end_on.pose.theta_rad = 0.0;
+        let l = drag_landing(&overhead(&[body]), &end_on, inset, &params, &[0.0, 0.04]);
+        assert_eq!(l.shift_m, -0.04, "{l:?}");
         // lower beside the middle but still raised: the middle
         let lower = overhead(&[
             body,
@@ -383,8 +461,13 @@ mod tests {
             (0.37, -0.06, 0.025, 0.03),
             (0.37, 0.06, 0.025, 0.03),
         ]);
-        assert_eq!(drag_landing(&lower, &pillow, inset, &params).shift_m, 0.0);
-        // raised everywhere along the edge: no shift is clearly lower, the middle it is
+        // (the last resort, 7 cm along, lower than the middle there: taken)
+        assert_eq!(drag_landing(&lower, &pillow, inset, &params, &[]).shift_m, 0.07);
+        // lower on one side only: the last resort that way
+        let one_side = overhead(&[body, (0.37, -0.02, 0.06, 0.06), (0.37, 0.06, 0.025, 0.03)]);
+        let l = drag_landing(&one_side, &pillow, inset, &params, &[]);
+        assert_eq!(l.shift_m, -0.07, "{l:?}");
+        // raised as high everywhere along the edge: no shift is clearly lower, the last resort
         let wall = overhead(&[
             body,
             (0.37, -0.1, 0.025, 0.06),
@@ -393,6 +476,15 @@ mod tests {
             (0.37, 0.05, 0.025, 0.06),
             (0.37, 0.1, 0.025, 0.06),
         ]);
-        assert_eq!(drag_landing(&wall, &pillow, inset, &params).shift_m, 0.0);
+        assert_eq!(drag_landing(&wall, &pillow, inset, &params, &[]).shift_m, 0.07);
+        // higher at both last resorts than at the middle: the middle
+        let rising = overhead(&[
+            body,
+            (0.37, 0.0, 0.025, 0.04),
+            (0.37, -0.07, 0.04, 0.07),
+            (0.37, 0.07, 0.04, 0.07),
+        ]);
+        let l = drag_landing(&rising, &pillow, inset, &params, &[]);
+        assert_eq!(l.shift_m, 0.0, "{l:?}");
     }
 }

@@ -913,6 +913,11 @@ pub struct Tried {
     pub no_progress: Vec<u32>,
     /// Moved aside once to make way for the others ([`Decision::MakeWay`]): not again.
     pub made_way: Vec<u32>,
+    /// The grasp shifts ([`PillowDrag::grasp_shift_m`]) of its drags, since it last moved,
+    /// that left it where it was (seen on the twin: the fingers closed on nothing at the same
+    /// grasp eight drags in a row): the next drag grasps elsewhere along the edge
+    /// ([`crate::clutter::drag_landing`]).
+    pub stuck_drags: BTreeMap<u32, Vec<f64>>,
 }
 
 /// Decides the next action. `tried.given_up` pillows are not acted on again.
@@ -1805,6 +1810,8 @@ pub async fn run_task(
     let mut last_problem: Option<String> = None;
     // the last Move done: its pillow, goal and pose before it (default: was it any nearer?)
     let mut last_move: Option<(u32, usize, BedPose)> = None;
+    // the last drag done: its pillow, pose before it and grasp shift (default: did it move?)
+    let mut last_drag: Option<(u32, BedPose, f64)> = None;
     let robot = link.robot.clone();
     let make =
         |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
@@ -1932,6 +1939,23 @@ pub async fn run_task(
                 tried.no_progress.push(id);
             }
         }
+        if let Some((id, before, shift)) = last_drag.take()
+            && let Some(e) = estimates.iter().find(|e| e.id == id)
+        {
+            let turned =
+                pillow_protocol::geometry::half_turn_difference_rad(before.theta_rad, e.pose.theta_rad);
+            if before.distance_m(&e.pose) < 0.01 && turned.abs() < 5f64.to_radians() {
+                tracing::debug!(
+                    iteration,
+                    pillow = id,
+                    shift_m = shift,
+                    "left where it was by its drag"
+                );
+                tried.stuck_drags.entry(id).or_default().push(shift);
+            } else {
+                tried.stuck_drags.remove(&id);
+            }
+        }
         // default: what else lies raised on the bed, for the pushes a slide carries along
         let clutter = if task.strategy == Strategy::Default {
             clutter_of(&perceived.overhead, &estimates, &ClutterParams::default())
@@ -1978,6 +2002,7 @@ pub async fn run_task(
                 &d.pillow,
                 niryo_one::regions::DRAG_EDGE_INSET_M,
                 &crate::clutter::LandingParams::default(),
+                tried.stuck_drags.get(pillow).map_or(&[], |v| v.as_slice()),
             );
             d.grasp_shift_m = landing.shift_m;
             let heights = landing.heights_m;
@@ -2111,6 +2136,11 @@ pub async fn run_task(
                 && let (Action::PillowMove(_), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow))
             {
                 last_move = Some((pillow, goal, e.pose));
+            }
+            if task.strategy == Strategy::Default
+                && let (Action::PillowDrag(d), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow))
+            {
+                last_drag = Some((pillow, e.pose, d.grasp_shift_m));
             }
             tracker.moved(pillow, target_of(&shown));
             if matches!(&shown, Action::PillowDrag(_)) {
