@@ -180,7 +180,8 @@ pub fn check_action(action: &Action, ws: &Workspace) -> Result<(), RejectReason>
         Action::PillowDrag(d) => {
             check_pillow(&d.pillow)?;
             finite_pose("target", &d.target)?;
-            let half = d.pillow.size.length_m.max(d.pillow.size.width_m) / 2.0;
+            let half =
+                niryo_one::regions::max_drag_grasp_shift_m(d.pillow.size.length_m, d.pillow.size.width_m);
             if !(d.grasp_shift_m.is_finite() && d.grasp_shift_m.abs() <= half) {
                 return Err(invalid(format!(
                     "grasp_shift_m {} is not along the pillow's edge (at most {half} m)",

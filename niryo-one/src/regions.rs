@@ -714,6 +714,12 @@ pub const DRAG_GRASP_OFFSET_M: f64 = -0.0525;
 /// a pillow 13 cm wide whose long side faces the robot).
 pub const DRAG_EDGE_INSET_M: f64 = 0.0125;
 
+/// The largest grasp shift along the edge (`PillowDrag::grasp_shift_m`, either way) the edge
+/// controller accepts for a `length_m` × `width_m` pillow: half its longer side.
+pub fn max_drag_grasp_shift_m(length_m: f64, width_m: f64) -> f64 {
+    length_m.max(width_m) / 2.0
+}
+
 /// A drag's side grasp keeps this far from the corners of the edge it grasps, however far
 /// along that edge it is asked to move ([`drag_approaches`]).
 pub const DRAG_CORNER_CLEARANCE_M: f64 = 0.03;

@@ -307,39 +307,34 @@ pub fn drag_landing(
         None
     };
     // raised everywhere along the edge: the last resort either way whose patch is no higher
-    // than the middle's, the lower of the two
-    // (the edge refuses a shift beyond half the pillow's longer side)
+    // than the middle's, the lower of the two (within what the edge accepts)
     let farthest = params
         .last_resort_m
-        .min(0.5 * pillow.size.length_m.max(pillow.size.width_m) - 1e-3);
-    for s in [farthest, -farthest] {
-        heights_m.push((s, at(s)));
-    }
+        .min(niryo_one::regions::max_drag_grasp_shift_m(pillow.size.length_m, pillow.size.width_m) - 1e-3);
+    let resorts = [farthest, -farthest].map(|s| (s, at(s)));
+    heights_m.extend(resorts);
     if chosen.is_none() && middle >= params.obstructed_m {
-        chosen = heights_m[heights_m.len() - 2..]
-            .iter()
-            .filter_map(|&(s, h)| h.filter(|h| *h <= middle).map(|h| (s, h)))
-            .fold(None::<(f64, f64)>, |b, (s, h)| match b {
-                Some((_, low)) if low <= h => b,
-                _ => Some((s, h)),
-            })
-            .map(|(s, _)| s);
+        chosen = lowest_of(resorts.iter().filter(|(_, h)| h.is_some_and(|h| h <= middle)));
     }
     let mut shift_m = chosen.unwrap_or(0.0);
     if avoided(shift_m) {
-        // a drag grasped there left the pillow where it was: the lowest patch not tried yet
-        // (the nearest the middle of equals), else where it was
-        shift_m = heights_m
-            .iter()
-            .filter(|(s, _)| !avoided(*s))
-            .filter_map(|&(s, h)| h.map(|h| (s, h)))
-            .fold(None::<(f64, f64)>, |b, (s, h)| match b {
-                Some((_, low)) if low <= h + 1e-9 => b,
-                _ => Some((s, h)),
-            })
-            .map_or(shift_m, |(s, _)| s);
+        // a drag grasped there left the pillow where it was: the lowest patch not tried yet,
+        // else where it was
+        shift_m = lowest_of(heights_m.iter().filter(|(s, _)| !avoided(*s))).unwrap_or(shift_m);
     }
     Landing { shift_m, heights_m }
+}
+
+/// The shift of the lowest patch among `heights` (shift, height), the first of equals; `None`
+/// where none has readings.
+fn lowest_of<'a>(heights: impl Iterator<Item = &'a (f64, Option<f64>)>) -> Option<f64> {
+    heights
+        .filter_map(|&(s, h)| h.map(|h| (s, h)))
+        .fold(None::<(f64, f64)>, |b, (s, h)| match b {
+            Some((_, low)) if low <= h + 1e-9 => b,
+            _ => Some((s, h)),
+        })
+        .map(|(s, _)| s)
 }
 
 #[cfg(test)]
@@ -350,14 +345,7 @@ mod tests {
 
     /// A flat bed 0.4 × 0.6 m in 2 mm cells with `boxes` (x, y, half side, height) raised on it.
     fn overhead(boxes: &[(f64, f64, f64, f32)]) -> Overhead {
-        let grid = OverheadGrid {
-            x_max_m: 0.6,
-            y_max_m: 0.3,
-            resolution_m: 0.002,
-            width_px: 300,
-            height_px: 200,
-            bed_top_z_m: 0.0,
-        };
+        let grid = OverheadGrid::test_bed();
         let mut height_m = vec![0.002f32; 300 * 200];
         for (i, z) in height_m.iter_mut().enumerate() {
             let [x, y] = grid.robot_from_pixel((i % 300) as f64, (i / 300) as f64);

@@ -535,14 +535,7 @@ mod tests {
     /// A flat grey bed 0.4 × 0.6 m in 2 mm cells with pillows (x, y, half length along x,
     /// half width along y, colour) 7 cm high on it.
     fn overhead(pillows: &[(f64, f64, f64, f64, [u8; 3])]) -> Overhead {
-        let grid = OverheadGrid {
-            x_max_m: 0.6,
-            y_max_m: 0.3,
-            resolution_m: 0.002,
-            width_px: 300,
-            height_px: 200,
-            bed_top_z_m: 0.0,
-        };
+        let grid = OverheadGrid::test_bed();
         let mut height_m = vec![0.002f32; 300 * 200];
         let mut rgb = vec![128u8; 300 * 200 * 3];
         for i in 0..300 * 200 {

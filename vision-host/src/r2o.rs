@@ -29,6 +29,19 @@ pub struct OverheadGrid {
 }
 
 impl OverheadGrid {
+    /// For unit tests: a bed 0.4 × 0.6 m (x 0.2-0.6, y ±0.3) in 2 mm cells, its top at z 0.
+    #[cfg(test)]
+    pub(crate) fn test_bed() -> OverheadGrid {
+        OverheadGrid {
+            x_max_m: 0.6,
+            y_max_m: 0.3,
+            resolution_m: 0.002,
+            width_px: 300,
+            height_px: 200,
+            bed_top_z_m: 0.0,
+        }
+    }
+
     /// A grid covering the axis-aligned bounds of `corners` (the bed's, in the robot frame)
     /// plus `margin_m`, at `resolution_m` per pixel.
     pub fn covering(
