@@ -263,8 +263,9 @@ fn flood4(
     part
 }
 
-/// Height-based segmentation and a minimum-area rectangle (this project's estimator).
-pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, OrientationError> {
+/// The default estimator's segment of the pillow in box `b`: its cells (overhead pixels) and
+/// the high percentile of the box's heights (the pillow's top).
+fn segment(o: &Overhead, b: &BoxPx) -> Result<(Vec<(usize, usize)>, f32), OrientationError> {
     const MIN_HEIGHT_M: f32 = 0.02;
     let (u0, u1, v0, v1) = clip(o, b, 1.3)?;
     let (w, cw, ch) = (o.grid.width_px, u1 - u0, v1 - v0);
@@ -392,6 +393,12 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
             }
         }
     }
+    Ok((cells, top))
+}
+
+/// Height-based segmentation and a minimum-area rectangle (this project's estimator).
+pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, OrientationError> {
+    let (cells, top) = segment(o, b)?;
     let mut pts = Vec::with_capacity(cells.len());
     let mut heights = Vec::with_capacity(cells.len());
     for (u, v) in cells {
@@ -416,7 +423,6 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
     let height = heights.get((heights.len() * 9) / 10).copied().unwrap_or(top) as f64;
     let res = o.grid.resolution_m;
     let [x_m, y_m] = o.grid.robot_from_pixel(centre[0] - 0.5, centre[1] - 0.5);
-    let _ = w;
     Ok(PillowFit {
         x_m,
         y_m,
@@ -425,6 +431,137 @@ pub fn default_estimate(o: &Overhead, b: &BoxPx) -> Result<PillowFit, Orientatio
         width_m: short * res,
         height_m: height,
         support_px: support,
+    })
+}
+
+/// The least share of a `length_m` × `width_m` rectangle that [`fit_at_size`] must find covered
+/// by the segment: half (a pillow partly under a fold still shows more).
+pub const FIT_AT_SIZE_MIN_COVER: f64 = 0.5;
+
+/// The pose of a `length_m` × `width_m` rectangle that covers the most of the default
+/// estimator's segment in box `b`: the pillow, where the segment is larger than one because
+/// it took in something of a similar colour and height beside it (a blanket fold, a touching
+/// pillow of the same colour), whose minimum-area rectangle is then larger than the pillow and
+/// centred off it (seen on the twin, four-pillow seed 269: 7 cm off, and drags from such
+/// estimates held 1 of 35). Angles in 2° steps, then 0.5° round the best; positions in pixels;
+/// the centre of the best positions at the best angle. The fit's length and width are the
+/// rectangle's, its height the high percentile of the covered cells; `TooFewPixels` where the
+/// best rectangle covers less than [`FIT_AT_SIZE_MIN_COVER`] of itself.
+pub fn fit_at_size(
+    o: &Overhead,
+    b: &BoxPx,
+    length_m: f64,
+    width_m: f64,
+) -> Result<PillowFit, OrientationError> {
+    const NEAR_PX: usize = 5;
+    let (cells, _) = segment(o, b)?;
+    let res = o.grid.resolution_m;
+    let (lp, wp) = (
+        (length_m / res).round().max(1.0) as usize,
+        (width_m / res).round().max(1.0) as usize,
+    );
+    let pts: Vec<[f64; 2]> = cells
+        .iter()
+        .map(|&(u, v)| [u as f64 + 0.5, v as f64 + 0.5])
+        .collect();
+    // (count, centre) of the best window at one angle
+    let at = |phi: f64| -> (usize, [f64; 2]) {
+        let (s, c) = phi.sin_cos();
+        let (mut a0, mut c0, mut a1, mut c1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        let proj: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|p| {
+                let (a, n) = (p[0] * c + p[1] * s, -p[0] * s + p[1] * c);
+                (a0, a1, c0, c1) = (a0.min(a), a1.max(a), c0.min(n), c1.max(n));
+                (a, n)
+            })
+            .collect();
+        let (na, nc) = ((a1 - a0).floor() as usize + 1, (c1 - c0).floor() as usize + 1);
+        // summed-area table of the cells binned at one pixel along and across
+        let mut sat = vec![0u32; (na + 1) * (nc + 1)];
+        for (a, n) in proj {
+            let (i, j) = (((a - a0) as usize).min(na - 1), ((n - c0) as usize).min(nc - 1));
+            sat[(i + 1) * (nc + 1) + j + 1] += 1;
+        }
+        for i in 1..=na {
+            for j in 1..=nc {
+                sat[i * (nc + 1) + j] +=
+                    sat[(i - 1) * (nc + 1) + j] + sat[i * (nc + 1) + j - 1] - sat[(i - 1) * (nc + 1) + j - 1];
+            }
+        }
+        let (la, lc) = (lp.min(na), wp.min(nc));
+        let count = |i: usize, j: usize| {
+            sat[(i + la) * (nc + 1) + j + lc] + sat[i * (nc + 1) + j]
+                - sat[i * (nc + 1) + j + lc]
+                - sat[(i + la) * (nc + 1) + j]
+        };
+        let (mut best, mut first) = (0u32, (0usize, 0usize));
+        for i in 0..=(na - la) {
+            for j in 0..=(nc - lc) {
+                let k = count(i, j);
+                if k > best {
+                    (best, first) = (k, (i, j));
+                }
+            }
+        }
+        // the best positions next to the first (two pillows in the segment give two apart)
+        let (mut sum, mut n) = ([0.0f64; 2], 0.0f64);
+        for i in first.0.saturating_sub(NEAR_PX)..=(first.0 + NEAR_PX).min(na - la) {
+            for j in first.1.saturating_sub(NEAR_PX)..=(first.1 + NEAR_PX).min(nc - lc) {
+                if count(i, j) == best {
+                    sum[0] += i as f64;
+                    sum[1] += j as f64;
+                    n += 1.0;
+                }
+            }
+        }
+        // the window's centre along and across, back in pixels
+        let (ca, cc) = (
+            a0 + sum[0] / n + lp as f64 / 2.0,
+            c0 + sum[1] / n + wp as f64 / 2.0,
+        );
+        (best as usize, [ca * c - cc * s, ca * s + cc * c])
+    };
+    let step = 2f64.to_radians();
+    let coarse = (0..90).map(|k| k as f64 * step);
+    let (mut count, mut phi, mut centre) = (0usize, 0.0f64, [0.0f64; 2]);
+    for p in coarse {
+        let (k, c) = at(p);
+        if k > count {
+            (count, phi, centre) = (k, p, c);
+        }
+    }
+    let around = phi;
+    for k in -4i32..=4 {
+        let p = around + k as f64 * 0.5f64.to_radians();
+        let (n, c) = at(p);
+        if n > count {
+            (count, phi, centre) = (n, p, c);
+        }
+    }
+    if (count as f64) < FIT_AT_SIZE_MIN_COVER * (lp * wp) as f64 {
+        return Err(OrientationError::TooFewPixels(count));
+    }
+    // the covered cells' heights
+    let (s, c) = phi.sin_cos();
+    let mut heights: Vec<f32> = cells
+        .iter()
+        .filter(|&&(u, v)| {
+            let (du, dv) = (u as f64 + 0.5 - centre[0], v as f64 + 0.5 - centre[1]);
+            (du * c + dv * s).abs() <= lp as f64 / 2.0 && (-du * s + dv * c).abs() <= wp as f64 / 2.0
+        })
+        .filter_map(|&(u, v)| o.height_at(u, v))
+        .collect();
+    heights.sort_by(f32::total_cmp);
+    let [x_m, y_m] = o.grid.robot_from_pixel(centre[0] - 0.5, centre[1] - 0.5);
+    Ok(PillowFit {
+        x_m,
+        y_m,
+        theta_rad: wrap_half_turn_rad(o.grid.robot_angle_from_image(c, s)),
+        length_m,
+        width_m,
+        height_m: heights.get((heights.len() * 9) / 10).copied().unwrap_or(f32::NAN) as f64,
+        support_px: count,
     })
 }
 
@@ -535,15 +672,29 @@ mod tests {
     /// A flat grey bed 0.4 × 0.6 m in 2 mm cells with pillows (x, y, half length along x,
     /// half width along y, colour) 7 cm high on it.
     fn overhead(pillows: &[(f64, f64, f64, f64, [u8; 3])]) -> Overhead {
+        let shapes: Vec<Shape> = pillows
+            .iter()
+            .map(|&(x, y, hl, hw, c)| (x, y, hl, hw, 0.0, 0.07, c))
+            .collect();
+        overhead_of(&shapes)
+    }
+
+    /// (x, y, half length, half width, angle of the length from x (rad), height, colour).
+    type Shape = (f64, f64, f64, f64, f64, f32, [u8; 3]);
+
+    /// The same bed with rotated boxes on it, later ones over earlier ones.
+    fn overhead_of(shapes: &[Shape]) -> Overhead {
         let grid = OverheadGrid::test_bed();
         let mut height_m = vec![0.002f32; 300 * 200];
         let mut rgb = vec![128u8; 300 * 200 * 3];
         for i in 0..300 * 200 {
             let [x, y] = grid.robot_from_pixel((i % 300) as f64, (i / 300) as f64);
-            for (px, py, hl, hw, c) in pillows {
-                if (x - px).abs() <= *hl && (y - py).abs() <= *hw {
-                    height_m[i] = 0.07;
-                    rgb[3 * i..3 * i + 3].copy_from_slice(c);
+            for &(px, py, hl, hw, a, h, c) in shapes {
+                let (s, co) = a.sin_cos();
+                let (dx, dy) = (x - px, y - py);
+                if (co * dx + s * dy).abs() <= hl && (-s * dx + co * dy).abs() <= hw {
+                    height_m[i] = h;
+                    rgb[3 * i..3 * i + 3].copy_from_slice(&c);
                 }
             }
         }
@@ -586,6 +737,56 @@ mod tests {
         let same = overhead(&[(0.3, 0.0, 0.1, 0.065, green), (0.3, 0.13, 0.1, 0.065, green)]);
         let merged = default_estimate(&same, &b).unwrap();
         assert_eq!(second_pillow_box(&same, &b, &merged), None);
+    }
+
+    #[test]
+    fn a_segment_larger_than_a_pillow_is_fitted_at_the_pillow_s_size_on_the_pillow() {
+        let (green, fold) = ([40u8, 160, 60], [60u8, 150, 70]);
+        let a = 30f64.to_radians();
+        let near = |f: &PillowFit, x: f64, y: f64| (f.x_m - x).hypot(f.y_m - y);
+        // a 20 × 13 cm pillow at 30° with a 5 cm high fold of a like colour, 4 cm wide, along
+        // one long side (as seed 269's blanket fold): the minimum-area rectangle takes both
+        let (ox, oy) = (0.3 - 0.085 * a.sin(), 0.0 + 0.085 * a.cos());
+        let o = overhead_of(&[
+            (ox, oy, 0.13, 0.02, a, 0.05, fold),
+            (0.3, 0.0, 0.1, 0.065, a, 0.07, green),
+        ]);
+        let b = box_round(&o, 0.14, 0.46, -0.15, 0.2);
+        let loose = default_estimate(&o, &b).unwrap();
+        assert!(
+            loose.width_m > 0.155 && near(&loose, 0.3, 0.0) > 0.015,
+            "{loose:?}"
+        );
+        let fit = fit_at_size(&o, &b, 0.2, 0.13).unwrap();
+        assert!(near(&fit, 0.3, 0.0) < 0.004, "{fit:?}");
+        assert!(
+            wrap_half_turn_rad(fit.theta_rad - a).abs() < 2f64.to_radians(),
+            "{fit:?}"
+        );
+        assert!((fit.length_m, fit.width_m) == (0.2, 0.13) && (fit.height_m - 0.07).abs() < 1e-6);
+        // two pillows of one colour 4 mm apart, one segment (the box's two parts): one of
+        // them, not the middle (touching, they would be one 20 × 26 cm block, which a
+        // rectangle across both covers as well)
+        let same = overhead(&[(0.3, 0.0, 0.1, 0.065, green), (0.3, 0.134, 0.1, 0.065, green)]);
+        let both = box_round(&same, 0.19, 0.41, -0.075, 0.209);
+        let merged = default_estimate(&same, &both).unwrap();
+        assert!(merged.length_m > 0.23, "{merged:?}");
+        let one = fit_at_size(&same, &both, 0.2, 0.13).unwrap();
+        assert!(
+            near(&one, 0.3, 0.0).min(near(&one, 0.3, 0.134)) < 0.004,
+            "{one:?}"
+        );
+        assert!(
+            wrap_half_turn_rad(one.theta_rad).abs() < 1f64.to_radians(),
+            "{one:?}"
+        );
+        // a segment covering less than half the rectangle: no fit
+        let small = overhead(&[(0.3, 0.0, 0.06, 0.04, green)]);
+        let b = box_round(&small, 0.22, 0.38, -0.06, 0.06);
+        assert!(matches!(
+            fit_at_size(&small, &b, 0.2, 0.13),
+            Err(OrientationError::TooFewPixels(_))
+        ));
     }
 
     #[test]

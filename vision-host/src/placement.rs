@@ -1607,6 +1607,12 @@ fn look_again(in_view: usize, last_seen: usize, most_seen: usize, ends: bool, re
 /// one such phantom, when no longer seen, ended a task as a pillow lost (four-pillow seed 8).
 pub const SECOND_PILLOW_MIN_M: (f64, f64) = (0.16, 0.104);
 
+/// The fit (length, width) above which the default strategy takes a fit as larger than a
+/// pillow and fits it again at the nominal size ([`crate::orientation::fit_at_size`]): 3 and
+/// 2.5 cm over a 20 × 13 cm pillow. Seen on the twin: of the drags whose landing was raised,
+/// those from fits larger than this held 1 of 35, those from fits of a pillow's size 84%.
+pub const OVERSIZED_FIT_M: (f64, f64) = (0.23, 0.155);
+
 /// Estimates from a perceived frame (failed orientation estimates are left out). With
 /// `second_pillows` (the default strategy), a second pillow beside the one a box's fit took,
 /// inside that box ([`crate::orientation::second_pillow_box`]), is fitted too, at the box's
@@ -1617,31 +1623,52 @@ pub fn estimates_of(
     default_height_m: f64,
     second_pillows: bool,
 ) -> Vec<(BedPose, PillowSize, f32)> {
-    let second = |s: &crate::pipeline::Seen| -> Option<(BedPose, PillowSize, f32)> {
+    // with the default strategy, a fit larger than a pillow is fitted again at the nominal size
+    let refit = |s: &crate::pipeline::Seen| -> Option<PillowFit> {
         let f = s.fit.as_ref().ok()?;
-        let b = crate::orientation::second_pillow_box(&p.overhead, &s.box_px(), f)?;
-        let g = crate::orientation::default_estimate(&p.overhead, &b).ok()?;
-        // a whole pillow only: a part of one (a pillow's end in another's box, seen on the
-        // twin fitted 11 × 9 cm) would be a phantom where that pillow's own box is missed
-        if g.length_m < SECOND_PILLOW_MIN_M.0 || g.width_m < SECOND_PILLOW_MIN_M.1 {
-            return None;
+        if !(second_pillows && (f.length_m > OVERSIZED_FIT_M.0 || f.width_m > OVERSIZED_FIT_M.1)) {
+            return Some(*f);
         }
-        let pose = BedPose::new(g.x_m, g.y_m, g.theta_rad);
-        let size = fit_size(&g, default_height_m)?;
+        let g = crate::orientation::fit_at_size(&p.overhead, &s.box_px(), NOMINAL_LENGTH_M, NOMINAL_WIDTH_M);
         tracing::trace!(
-            x_m = g.x_m,
-            y_m = g.y_m,
-            theta_deg = g.theta_rad.to_degrees(),
-            length_m = g.length_m,
-            width_m = g.width_m,
-            "a second pillow beside the fit in its box"
+            length_m = f.length_m,
+            width_m = f.width_m,
+            x_m = g.as_ref().map_or(f64::NAN, |g| g.x_m),
+            y_m = g.as_ref().map_or(f64::NAN, |g| g.y_m),
+            theta_deg = g.as_ref().map_or(f64::NAN, |g| g.theta_rad.to_degrees()),
+            support_px = g.as_ref().map_or(0, |g| g.support_px),
+            "a fit larger than a pillow fitted again at the nominal size"
         );
-        pose.is_finite().then_some((pose, size, s.detection.confidence))
+        Some(g.unwrap_or(*f))
     };
+    let fitted: Vec<Option<PillowFit>> = p.seen.iter().map(refit).collect();
+    let second =
+        |(s, f): (&crate::pipeline::Seen, &Option<PillowFit>)| -> Option<(BedPose, PillowSize, f32)> {
+            let f = f.as_ref()?;
+            let b = crate::orientation::second_pillow_box(&p.overhead, &s.box_px(), f)?;
+            let g = crate::orientation::default_estimate(&p.overhead, &b).ok()?;
+            // a whole pillow only: a part of one (a pillow's end in another's box, seen on the
+            // twin fitted 11 × 9 cm) would be a phantom where that pillow's own box is missed
+            if g.length_m < SECOND_PILLOW_MIN_M.0 || g.width_m < SECOND_PILLOW_MIN_M.1 {
+                return None;
+            }
+            let pose = BedPose::new(g.x_m, g.y_m, g.theta_rad);
+            let size = fit_size(&g, default_height_m)?;
+            tracing::trace!(
+                x_m = g.x_m,
+                y_m = g.y_m,
+                theta_deg = g.theta_rad.to_degrees(),
+                length_m = g.length_m,
+                width_m = g.width_m,
+                "a second pillow beside the fit in its box"
+            );
+            pose.is_finite().then_some((pose, size, s.detection.confidence))
+        };
     let mut fits: Vec<(BedPose, PillowSize, f32)> = p
         .seen
         .iter()
-        .filter_map(|s| {
+        .zip(&fitted)
+        .filter_map(|(s, fitted)| {
             let d = &s.detection;
             match &s.fit {
                 Ok(f) => tracing::trace!(
@@ -1663,14 +1690,14 @@ pub fn estimates_of(
                     w_px = d.w_px, h_px = d.h_px, error = %e, "detection not fitted"
                 ),
             }
-            let f: &PillowFit = s.fit.as_ref().ok()?;
+            let f: &PillowFit = fitted.as_ref()?;
             let pose = BedPose::new(f.x_m, f.y_m, f.theta_rad);
             let size = fit_size(f, default_height_m)?;
             pose.is_finite().then_some((pose, size, s.detection.confidence))
         })
         .collect();
     if second_pillows {
-        let beside: Vec<_> = p.seen.iter().filter_map(second).collect();
+        let beside: Vec<_> = p.seen.iter().zip(&fitted).filter_map(second).collect();
         fits.extend(beside);
     }
     distinct(fits)
