@@ -1155,6 +1155,30 @@ fn is_placed(e: &Estimate, goal: &BedPose, policy: &Policy, tried: &Tried) -> bo
     aim.accepts(&e.pose, goal) || (tried.refined.contains(&e.id) && t.accepts(&e.pose, goal))
 }
 
+/// Default strategy: a pillow in `refined` (accepted at ε since it was acted on from inside
+/// ε) that has since come within [`Policy::aim`] of its assigned goal leaves `refined`, so a
+/// later push beyond the aim makes it unplaced again. Seen on the twin: pillows placed within
+/// 1.5 cm were pushed to 3.4-3.7 cm by a neighbour's slide and accepted at ε (3.7 cm), where
+/// the truth lay about 4 mm further out (six of the 400 four-pillow runs ended so).
+fn hold_to_aim(
+    refined: &mut Vec<u32>,
+    estimates: &[Estimate],
+    goal_of: &[Option<usize>],
+    goals: &[BedPose],
+    policy: &Policy,
+) {
+    let aim = Tolerance {
+        position_m: policy.tolerance.position_m * policy.aim,
+        angle_rad: policy.tolerance.angle_rad * policy.aim,
+    };
+    refined.retain(|id| {
+        !estimates
+            .iter()
+            .zip(goal_of)
+            .any(|(e, g)| e.id == *id && g.is_some_and(|g| aim.accepts(&e.pose, &goals[g])))
+    });
+}
+
 /// The candidates in the greedy order: unblocked goals first, then (default strategy) those
 /// whose action slides the pillow through no other, then (default) those outside R_P, then by
 /// id. Each pillow's action aims at `aimed` (its goal's [`spread_goals`] point).
@@ -2000,6 +2024,9 @@ pub async fn run_task(
             );
         }
         let (mut decision, goal_of) = decide(&estimates, &task.goals, &regions, &policy, &tried, &clutter);
+        if task.strategy == Strategy::Default {
+            hold_to_aim(&mut tried.refined, &estimates, &goal_of, &task.goals, &policy);
+        }
         let ends = matches!(decision, Decision::Finished | Decision::Stuck);
         if look_again(estimates.len(), last_seen, most_seen, ends, relooks) {
             relooks += 1;
@@ -3206,7 +3233,7 @@ mod tests {
     }
 
     #[test]
-    fn the_default_aims_inside_epsilon_and_accepts_epsilon_once_it_has_tried() {
+    fn the_default_aims_inside_epsilon_accepts_epsilon_once_it_has_tried_and_aims_again_once_pushed() {
         let goals = [BedPose::new(0.30, 0.0, 0.0)];
         // 14° off: within ε (15°), outside 0.85 ε
         let e = [est(0, 0.30, 0.0, 14f64.to_radians())];
@@ -3231,6 +3258,16 @@ mod tests {
         let off = [est(0, 0.30, 0.0, 16f64.to_radians())];
         let (d, _) = decide(&off, &goals, &r, &policy(Strategy::Default), &refined, &[]);
         assert!(matches!(d, Decision::Act { .. }), "{d:?}");
+        // once it has come within the aim, a push back to 14° off makes it unplaced again
+        let mut again = refined.clone();
+        let p = policy(Strategy::Default);
+        hold_to_aim(&mut again.refined, &e, &[Some(0)], &goals, &p);
+        assert_eq!(again.refined, vec![0], "still 14° off: ε is enough");
+        let within = [est(0, 0.30, 0.0, 5f64.to_radians())];
+        hold_to_aim(&mut again.refined, &within, &[Some(0)], &goals, &p);
+        assert!(again.refined.is_empty());
+        let (d, _) = decide(&e, &goals, &r, &p, &again, &[]);
+        assert!(matches!(d, Decision::Act { pillow: 0, .. }), "{d:?}");
     }
 
     #[test]
