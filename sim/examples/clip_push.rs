@@ -11,18 +11,12 @@
 use pillow_protocol::geometry::BedPose;
 use pillow_protocol::sim::PillowKind;
 use pillow_protocol::site::Site;
-use pillow_sim::experiments::Bench;
+use pillow_sim::experiments::{Bench, NumericArgs};
 use pillow_sim::params::PhysicsParams;
 
 fn main() {
-    let args: Vec<f64> = match std::env::args().skip(1).map(|a| a.parse::<f64>()).collect() {
-        Ok(args) => args,
-        Err(e) => {
-            eprintln!("usage: clip_push [MOVER_DEG OTHER_DEG FROM_X TO_X] (numbers): {e}");
-            std::process::exit(2);
-        }
-    };
-    let arg = |i: usize, default: f64| args.get(i).copied().unwrap_or(default);
+    let args = NumericArgs::from_env("clip_push [MOVER_DEG OTHER_DEG FROM_X TO_X]");
+    let arg = |i: usize, default: f64| args.get(i, default);
     let (mover_rad, other_rad) = (arg(0, 90.0).to_radians(), arg(1, 0.0).to_radians());
     let (from_x, to_x) = (arg(2, 0.41), arg(3, 0.18));
     let site = Site::paper_default();

@@ -11,18 +11,12 @@
 use pillow_protocol::geometry::{BedPose, half_turn_difference_rad};
 use pillow_protocol::sim::PillowKind;
 use pillow_protocol::site::Site;
-use pillow_sim::experiments::Bench;
+use pillow_sim::experiments::{Bench, NumericArgs};
 use pillow_sim::params::PhysicsParams;
 
 fn main() {
-    let args: Vec<f64> = match std::env::args().skip(1).map(|a| a.parse::<f64>()).collect() {
-        Ok(args) => args,
-        Err(e) => {
-            eprintln!("usage: turn_depth [X Y FROM_DEG TO_DEG] (numbers): {e}");
-            std::process::exit(2);
-        }
-    };
-    let arg = |i: usize, default: f64| args.get(i).copied().unwrap_or(default);
+    let args = NumericArgs::from_env("turn_depth [X Y FROM_DEG TO_DEG]");
+    let arg = |i: usize, default: f64| args.get(i, default);
     let (x, y) = (arg(0, 0.39), arg(1, 0.045));
     let (from, to) = (arg(2, -47.0).to_radians(), arg(3, 9.0).to_radians());
     let site = Site::paper_default();

@@ -129,6 +129,17 @@ impl Bench {
         grasp_offset_m: [f64; 2],
         depth_m: f64,
     ) -> Result<(), BenchError> {
+        self.naive_move_through(&[target], grasp_offset_m, depth_m)
+    }
+
+    /// [`Bench::naive_move_at_depth`] through `stops` in order (the last is the target), each
+    /// leg straight in 8 steps, turning by the shorter angle to that stop's.
+    pub fn naive_move_through(
+        &mut self,
+        stops: &[BedPose],
+        grasp_offset_m: [f64; 2],
+        depth_m: f64,
+    ) -> Result<(), BenchError> {
         let (from, top) = match self.world.truth().first() {
             Some(t) => (t.pose, t.top_z_m),
             None => return Ok(()),
@@ -136,20 +147,24 @@ impl Bench {
         let (gx, gy) = (from.x_m + grasp_offset_m[0], from.y_m + grasp_offset_m[1]);
         let grasp_z = top - depth_m;
         let yaw0 = from.theta_rad + FRAC_PI_2;
-        let turn = half_turn_difference_rad(from.theta_rad, target.theta_rad);
         let steps = 8;
         let mut points = vec![(gx, gy, grasp_z + 0.05, yaw0), (gx, gy, grasp_z, yaw0)];
-        for k in 1..=steps {
-            let t = k as f64 / steps as f64;
-            points.push((
-                gx + t * (target.x_m - from.x_m),
-                gy + t * (target.y_m - from.y_m),
-                grasp_z,
-                yaw0 + t * turn,
-            ));
+        let (mut at, mut yaw) = (from, yaw0);
+        for stop in stops {
+            let turn = half_turn_difference_rad(at.theta_rad, stop.theta_rad);
+            for k in 1..=steps {
+                let t = k as f64 / steps as f64;
+                points.push((
+                    gx + at.x_m - from.x_m + t * (stop.x_m - at.x_m),
+                    gy + at.y_m - from.y_m + t * (stop.y_m - at.y_m),
+                    grasp_z,
+                    yaw + t * turn,
+                ));
+            }
+            (at, yaw) = (BedPose::new(stop.x_m, stop.y_m, at.theta_rad + turn), yaw + turn);
         }
-        let (x, y) = (gx + target.x_m - from.x_m, gy + target.y_m - from.y_m);
-        points.push((x, y, grasp_z + 0.06, yaw0 + turn));
+        let (x, y) = (gx + at.x_m - from.x_m, gy + at.y_m - from.y_m);
+        points.push((x, y, grasp_z + 0.06, yaw));
         let path = self.plan(&points)?;
         let Some((lift, slide)) = path.split_last() else {
             return Ok(());
@@ -166,6 +181,26 @@ impl Bench {
         self.go_to(*lift)?;
         self.world.settle(3.0);
         Ok(())
+    }
+}
+
+/// The examples' numeric arguments: the `i`th, or `default` where it is not given. Exits with
+/// `usage` (the example's name and arguments) when one is not a number.
+pub struct NumericArgs(Vec<f64>);
+
+impl NumericArgs {
+    pub fn from_env(usage: &str) -> NumericArgs {
+        match std::env::args().skip(1).map(|a| a.parse::<f64>()).collect() {
+            Ok(args) => NumericArgs(args),
+            Err(e) => {
+                eprintln!("usage: {usage} (numbers): {e}");
+                std::process::exit(2);
+            }
+        }
+    }
+
+    pub fn get(&self, i: usize, default: f64) -> f64 {
+        self.0.get(i).copied().unwrap_or(default)
     }
 }
 

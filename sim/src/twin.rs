@@ -116,7 +116,9 @@ impl TwinState {
 
     /// Trace diagnostics: every 0.25 simulated seconds, the objects (pillows, toys, folds: the
     /// first of each one's boxes) that moved more than 5 mm since the last look, with the
-    /// gripper's position (what pushed what, when a pillow moves without being held).
+    /// gripper's position (what pushed what, when a pillow moves without being held); and
+    /// while the gripper holds a pillow, that pillow's true pose, the fingers' yaw and what its
+    /// filling touches (why a turn did not take).
     fn log_moved_objects(&mut self) {
         if !tracing::enabled!(tracing::Level::TRACE) || self.sim_time_s - self.seen_at.0 < 0.25 {
             return;
@@ -150,6 +152,24 @@ impl TwinState {
                 pinched = ?self.world.pinched_pillow(),
                 "moved (object id: 1.. pillow id + 1, 100.. toys, 200.. folds): {}",
                 moved.join("; ")
+            );
+        }
+        if let Some((truth, contacts)) = self.world.pinch_contacts() {
+            let q = self.arm.joints();
+            let fingers = niryo_one::kinematics::forward(&q).rotation * nalgebra::Vector3::y();
+            tracing::trace!(
+                sim_s = self.sim_time_s,
+                pillow = truth.pillow_id,
+                "pinch: pillow at ({:.3}, {:.3}, {:.1}°), finger yaw {:.1}°, touching {}",
+                truth.pose.x_m,
+                truth.pose.y_m,
+                truth.pose.theta_rad.to_degrees(),
+                fingers.y.atan2(fingers.x).to_degrees(),
+                contacts
+                    .iter()
+                    .map(|(n, i)| format!("{n} {:.4}", i))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
         }
         self.seen_at = (self.sim_time_s, now);

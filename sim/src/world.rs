@@ -547,6 +547,12 @@ impl World {
             return GraspEvent::ClosedOnNothing;
         }
         let share = count as f32 / 9.0;
+        tracing::trace!(
+            pillow = self.pillows[under_tips].id,
+            fabric_points = count,
+            tip_z_m = tip.z,
+            "pinch: the fingertips gather {count} of 9 fabric points"
+        );
         let case = self.pillows[k].case;
         let Some(case_pose) = self.phys.bodies.get(case).map(|b| iso_from_pose(b.position())) else {
             return GraspEvent::ClosedOnNothing;
@@ -716,6 +722,58 @@ impl World {
             }
         }
         out
+    }
+
+    /// Diagnostics for a live pinch: the pinched pillow's true pose and, for each other thing
+    /// its filling touches (the bed `bed`, a pillow `p<id>`, a toy `t<k>`, a fold `f<k>`), the
+    /// contacts' summed impulse over the last step (N·s). `None` without a pinch.
+    pub fn pinch_contacts(&self) -> Option<(TruePillow, Vec<(String, f32)>)> {
+        let pinch = self.pinch?;
+        let truth = self.truth().into_iter().nth(pinch.pillow_index)?;
+        let pillow = self.pillows.get(pinch.pillow_index)?;
+        let owner = |body: RigidBodyHandle| -> String {
+            if let Some(p) = self.pillows.iter().find(|p| p.cells.contains(&body)) {
+                return format!("p{}", p.id);
+            }
+            if let Some(k) = self.toys.iter().position(|t| t.body == body) {
+                return format!("t{k}");
+            }
+            if let Some(k) = self.folds.iter().position(|f| f.slabs.contains(&body)) {
+                return format!("f{k}");
+            }
+            "bed".to_owned()
+        };
+        let mut out: Vec<(String, f32)> = Vec::new();
+        for cell in &pillow.cells {
+            let Some(b) = self.phys.bodies.get(*cell) else {
+                continue;
+            };
+            for c in b.colliders() {
+                for pair in self.phys.contact_pairs_with(*c) {
+                    if !pair.has_any_active_contact() {
+                        continue;
+                    }
+                    let other = if pair.collider1 == *c {
+                        pair.collider2
+                    } else {
+                        pair.collider1
+                    };
+                    let Some(body) = self.phys.colliders.get(other).and_then(|o| o.parent()) else {
+                        continue;
+                    };
+                    if pillow.cells.contains(&body) {
+                        continue;
+                    }
+                    let name = owner(body);
+                    let impulse = pair.total_impulse().length();
+                    match out.iter_mut().find(|(n, _)| *n == name) {
+                        Some(e) => e.1 += impulse,
+                        None => out.push((name, impulse)),
+                    }
+                }
+            }
+        }
+        Some((truth, out))
     }
 
     /// The gripper is holding this pillow.

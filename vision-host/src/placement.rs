@@ -845,8 +845,9 @@ fn sweep_touches(mover: &Estimate, to: &BedPose, estimates: &[Estimate]) -> bool
 /// A via where `mover` turns to the goal's angle clear of every other pillow: the slide
 /// there, turning on the way, touches none ([`sweep_touches`]), and the slide on to `goal`
 /// at that angle pushes none ([`path_crosses`]); the via 3 cm inside R_P, within 16 cm of the
-/// pillow; the shortest such way. For a pillow whose Move left it where it was
-/// ([`Tried::no_progress`]).
+/// pillow and at least [`TURN_LEG_AFTER_NO_PROGRESS_M`] (and 1 cm per 20° of the turn,
+/// [`TURN_SLIDE_M_PER_RAD`]) from it; the shortest such way. For a pillow whose Move left it
+/// where it was ([`Tried::no_progress`]).
 pub fn turn_room_via(
     mover: &Estimate,
     goal: &BedPose,
@@ -854,6 +855,9 @@ pub fn turn_room_via(
     regions: &Regions,
     clutter: &[Clutter],
 ) -> Option<BedPose> {
+    let turn =
+        pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad).abs();
+    let leg_m = (turn * TURN_SLIDE_M_PER_RAD).max(TURN_LEG_AFTER_NO_PROGRESS_M);
     let mut best: Option<(f64, BedPose)> = None;
     for i in -8i32..=8 {
         for j in -8i32..=8 {
@@ -864,7 +868,7 @@ pub fn turn_room_via(
             );
             let length = mover.pose.distance_m(&via) + via.distance_m(goal);
             if best.as_ref().is_some_and(|(b, _)| length >= *b)
-                || via.distance_m(&mover.pose) < 0.02
+                || via.distance_m(&mover.pose) < leg_m - 1e-9
                 || !placeable_within(regions, via.x_m, via.y_m, 0.03)
             {
                 continue;
@@ -876,6 +880,85 @@ pub fn turn_room_via(
         }
     }
     best.map(|(_, v)| v)
+}
+
+/// A slide turns its pillow fully only while it also moves it at least this far per radian
+/// of the turn (1 cm per 20°). Measured on the twin in isolation (`sim/examples/turn_fold.rs`):
+/// a 60° turn in place turned the pillow 32-35°, 16-38° with a blanket fold against it; the
+/// same turn on a 4 cm slide 56°, and on the way to a via 2-8 cm off and back 59-63°. Moving,
+/// the fabric's friction opposes the motion along the slide, and little of it the turn.
+pub const TURN_SLIDE_M_PER_RAD: f64 = 0.01 / (20.0 * std::f64::consts::PI / 180.0);
+
+/// Turns smaller than this are left to the straight slide (and the fine move's overshoot).
+const TURN_ON_THE_WAY_MIN_RAD: f64 = 20.0 * std::f64::consts::PI / 180.0;
+
+/// The shortest leg a turn on the way takes ([`turn_on_the_way_via`]).
+pub const TURN_LEG_MIN_M: f64 = 0.03;
+
+/// The shortest leg the next turn of a pillow whose last Move left it no nearer its goal
+/// takes ([`Tried::no_progress`], [`turn_room_via`], [`turn_on_the_way_via`]): with a blanket
+/// fold draped against the pillow, a turn on the way to a via 4 cm off made 47-59° of 61°,
+/// 8 cm off 59-63° (`sim/examples/turn_fold.rs`); seen on the twin (seeds 125 and 157 of the
+/// four-pillow bench), five Moves through vias 2 cm off turned their pillow 0-10° each.
+pub const TURN_LEG_AFTER_NO_PROGRESS_M: f64 = 0.06;
+
+/// A via that makes a turn on the way for a Move whose straight slide moves the pillow too
+/// little for its turn ([`TURN_SLIDE_M_PER_RAD`]): the pillow turns to the goal's angle on a
+/// first leg that long (at least `min_leg_m`: [`TURN_LEG_MIN_M`], or
+/// [`TURN_LEG_AFTER_NO_PROGRESS_M`] once a Move left the pillow no nearer its goal), then
+/// slides to the goal at that angle. Neither leg
+/// sweeps through another pillow ([`path_crosses`]: touching is allowed, as a pillow already
+/// touching a neighbour would otherwise never turn), the via 3 cm inside R_P; the shortest
+/// such way, of those equally short the one farthest from the other pillows. `None` for a
+/// turn under 20° or a slide long enough.
+pub fn turn_on_the_way_via(
+    mover: &Estimate,
+    goal: &BedPose,
+    estimates: &[Estimate],
+    regions: &Regions,
+    clutter: &[Clutter],
+    min_leg_m: f64,
+) -> Option<BedPose> {
+    let turn =
+        pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad).abs();
+    let leg_m = (turn * TURN_SLIDE_M_PER_RAD).max(min_leg_m);
+    if turn < TURN_ON_THE_WAY_MIN_RAD || mover.pose.distance_m(goal) >= leg_m {
+        return None;
+    }
+    let others: Vec<&Estimate> = estimates.iter().filter(|e| e.id != mover.id).collect();
+    let clearance = |x: f64, y: f64| {
+        others
+            .iter()
+            .map(|e| (e.pose.x_m - x).hypot(e.pose.y_m - y))
+            .fold(f64::INFINITY, f64::min)
+    };
+    // (total length in 5 mm bins, minus the clearance, the via)
+    let mut best: Option<(i64, f64, BedPose)> = None;
+    for ring in 0..3 {
+        let r = leg_m + 0.02 * ring as f64;
+        for k in 0..24 {
+            let a = k as f64 * std::f64::consts::TAU / 24.0;
+            let via = BedPose::new(
+                mover.pose.x_m + r * a.cos(),
+                mover.pose.y_m + r * a.sin(),
+                goal.theta_rad,
+            );
+            let bin = ((r + via.distance_m(goal)) / 0.005).round() as i64;
+            let clear = clearance(via.x_m, via.y_m);
+            if best.as_ref().is_some_and(|(b, c, _)| (bin, -clear) >= (*b, -*c))
+                || !placeable_within(regions, via.x_m, via.y_m, 0.03)
+            {
+                continue;
+            }
+            let at_via = Estimate { pose: via, ..*mover };
+            if !path_crosses(mover, &via, estimates, clutter)
+                && !path_crosses(&at_via, goal, estimates, clutter)
+            {
+                best = Some((bin, clear, via));
+            }
+        }
+    }
+    best.map(|(_, _, v)| v)
 }
 
 /// Whether a Move of a pillow from `before` left it at `after` no nearer its goal where it
@@ -1486,10 +1569,24 @@ fn action_for(
             && !tried.straight.contains(&e.id))
         .then(|| turn_room_via(e, goal, estimates, regions, clutter))
         .flatten();
+        let on_the_way = (policy.strategy == Strategy::Default && room.is_none() && m.via.is_none())
+            .then(|| {
+                let min_leg_m = if tried.no_progress.contains(&e.id) {
+                    TURN_LEG_AFTER_NO_PROGRESS_M
+                } else {
+                    TURN_LEG_MIN_M
+                };
+                turn_on_the_way_via(e, goal, estimates, regions, clutter, min_leg_m)
+            })
+            .flatten();
         if tried.straight.contains(&e.id) {
             m.via = None;
         } else if room.is_some() {
             m.via = room;
+        } else if on_the_way.is_some() {
+            // default: a turn the straight slide would not make (too little slide for it)
+            // is made on the way to a via and back
+            m.via = on_the_way;
         } else if policy.strategy == Strategy::Default
             && m.via.is_none()
             && path_crosses(e, goal, estimates, clutter)
@@ -2797,6 +2894,94 @@ mod tests {
         // the paper's strategy does not
         assert_eq!(
             via_of(&decide(&both, &goals, &r, &policy(Strategy::Paper), &tried, &[]).0),
+            None
+        );
+    }
+
+    #[test]
+    fn a_turn_with_too_little_slide_for_it_is_made_on_the_way_to_a_via() {
+        let r = regions();
+        let goal = BedPose::new(0.30, 0.0, 60f64.to_radians());
+        let lone = est(0, 0.30, 0.0, 0.0);
+        let via = turn_on_the_way_via(&lone, &goal, &[lone], &r, &[], 0.03).expect("room all round");
+        assert_eq!(via.theta_rad, goal.theta_rad, "it turns on the first leg");
+        let leg = lone.pose.distance_m(&via);
+        assert!(
+            (0.03 - 1e-9..0.035).contains(&leg),
+            "60° wants 3 cm of slide: {leg}"
+        );
+        // a long enough slide or a small turn keeps the straight Move
+        let far = BedPose::new(0.30, 0.06, 60f64.to_radians());
+        assert_eq!(turn_on_the_way_via(&lone, &far, &[lone], &r, &[], 0.03), None);
+        let small = BedPose::new(0.30, 0.0, 15f64.to_radians());
+        assert_eq!(turn_on_the_way_via(&lone, &small, &[lone], &r, &[], 0.03), None);
+        // 90° wants 4.5 cm
+        let square = BedPose::new(0.30, 0.0, 90f64.to_radians());
+        let via = turn_on_the_way_via(&lone, &square, &[lone], &r, &[], 0.03).unwrap();
+        assert!(lone.pose.distance_m(&via) >= 0.045 - 1e-9, "{via:?}");
+        // a neighbour beside its long side: the via lies away from it, and neither leg sweeps
+        // through it
+        let mover = est(0, 0.30, 0.0, 0.0);
+        let neighbour = est(1, 0.30, 0.175, 0.0);
+        let both = [mover, neighbour];
+        let via = turn_on_the_way_via(&mover, &goal, &both, &r, &[], 0.03).expect("room below it");
+        assert!(via.y_m < -0.01, "away from the neighbour: {via:?}");
+        assert!(!path_crosses(&mover, &via, &both, &[]));
+        assert!(!path_crosses(&Estimate { pose: via, ..mover }, &goal, &both, &[]));
+        // at R_P's far edge the via lies inside it, nearer the robot
+        let edge = est(0, 0.39, 0.0, 0.0);
+        let at_edge = BedPose::new(0.39, 0.0, 60f64.to_radians());
+        let via = turn_on_the_way_via(&edge, &at_edge, &[edge], &r, &[], 0.03).unwrap();
+        assert!(placeable_within(&r, via.x_m, via.y_m, 0.03), "{via:?}");
+        assert!(via.x_m < 0.39, "{via:?}");
+        // no room for it inside R_P: no via
+        let tight = Regions {
+            placeable: vec![rect(0.27, 0.33, -0.03, 0.03)],
+            ..regions()
+        };
+        assert_eq!(
+            turn_on_the_way_via(&lone, &goal, &[lone], &tight, &[], 0.03),
+            None
+        );
+        // nor where every via's legs would sweep through a neighbour on one of its four sides
+        // (turning in place sweeps through none)
+        let flanked = [
+            mover,
+            neighbour,
+            est(2, 0.30, -0.175, 0.0),
+            est(3, 0.095, 0.0, 0.0),
+            est(4, 0.505, 0.0, 0.0),
+        ];
+        assert_eq!(turn_on_the_way_via(&mover, &goal, &flanked, &r, &[], 0.03), None);
+        let via = turn_on_the_way_via(&mover, &goal, &flanked[..4], &r, &[], 0.03).expect("the way out");
+        assert!(via.x_m > 0.31, "where the fifth lay: {via:?}");
+        // the default's decision takes the via, the paper's does not
+        let goals = [goal, neighbour.pose];
+        let p = policy(Strategy::Default);
+        assert_eq!(
+            via_of(&decide(&both, &goals, &r, &p, &Tried::default(), &[]).0),
+            turn_on_the_way_via(&mover, &goal, &both, &r, &[], TURN_LEG_MIN_M)
+        );
+        // once a Move left it no nearer, its next turn takes a leg of 6 cm at least
+        let mut tried = Tried::default();
+        tried.no_progress.push(0);
+        let via = via_of(&decide(&both, &goals, &r, &p, &tried, &[]).0).expect("a via");
+        assert!(
+            mover.pose.distance_m(&via) >= TURN_LEG_AFTER_NO_PROGRESS_M - 1e-9,
+            "{via:?}"
+        );
+        assert_eq!(
+            via_of(
+                &decide(
+                    &both,
+                    &goals,
+                    &r,
+                    &policy(Strategy::Paper),
+                    &Tried::default(),
+                    &[]
+                )
+                .0
+            ),
             None
         );
     }
