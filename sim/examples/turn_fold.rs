@@ -8,8 +8,10 @@
 //! the robot, turning, and straight back (`v`), with the distance left from the target (cm).
 //! Then the pillow at X Y (defaults 0.40 -0.03 -8 53: four-pillow seed 121's pillow at R_P's
 //! far edge, whose Moves there turned it 1-4° each while a blanket fold lay against its near
-//! side) with no fold or one 16 × 6.5 cm draped over either long side as the scenarios drop
-//! them, at three angles: the turn made in place and through a via 4, 8 or 12 cm off.
+//! side) with no fold or one 16 × 6.5 cm dropped over either long side as the scenarios drop
+//! them (it slides off and lies flat about 3 cm from the pillow's side, where the turning corners
+//! sweep), at
+//! three angles: the turn made in place and through a via 4, 8 or 12 cm off.
 
 use pillow_protocol::geometry::{BedPose, half_turn_difference_rad};
 use pillow_protocol::sim::PillowKind;

@@ -340,3 +340,71 @@ pub fn off_centre(site: &Site, params: PhysicsParams, trials: usize, seed: u64) 
     }
     rows
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_held_pillow_reports_what_its_filling_touches() {
+        let site = Site::paper_default();
+        let kind = PillowKind::paper_green();
+        let mut bench = Bench::new(
+            &site,
+            PhysicsParams::default(),
+            BedPose::new(0.30, 0.0, 0.0),
+            &kind,
+        );
+        assert!(bench.world.pinch_contacts().is_none(), "nothing held");
+        // a fold dropped over one long side, as the scenarios drop them: it slides off and
+        // lies beside the pillow
+        let reach = kind.size.width_m / 2.0 - 0.02;
+        bench
+            .world
+            .add_fold(0.30, reach, FRAC_PI_2, 0.16, 0.065, [30, 40, 110]);
+        bench.world.settle(3.0);
+        let t = bench.world.truth()[0].clone();
+        let (x, y, yaw, z) = (
+            t.pose.x_m,
+            t.pose.y_m,
+            t.pose.theta_rad + FRAC_PI_2,
+            t.top_z_m - 0.015,
+        );
+        let path = bench
+            .plan(&[
+                (x, y, z + 0.05, yaw),
+                (x, y, z, yaw),
+                (x, y, z, yaw + 0.5),
+                (x, y, z, yaw + 1.0),
+            ])
+            .unwrap();
+        for q in &path[..2] {
+            bench.go_to(*q).unwrap();
+        }
+        bench.gripper(true).unwrap();
+        let (held, touching) = bench.world.pinch_contacts().expect("the pillow is held");
+        assert_eq!(held.pillow_id, 0);
+        assert!(held.pose.distance_m(&t.pose) < 0.01, "{held:?}");
+        let names: Vec<&str> = touching.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["bed"], "the fold lies clear of it: {touching:?}");
+        // turned in place, its corners sweep into the fold
+        bench.go_to(path[2]).unwrap();
+        bench.go_to(path[3]).unwrap();
+        let (held, touching) = bench.world.pinch_contacts().expect("still held");
+        let names: Vec<&str> = touching.iter().map(|(n, _)| n.as_str()).collect();
+        assert!(
+            names.contains(&"bed") && names.contains(&"f0"),
+            "{held:?} {touching:?}"
+        );
+        assert!(
+            !names.contains(&"p0"),
+            "its own cells are not counted: {touching:?}"
+        );
+        assert!(
+            touching.iter().all(|(_, i)| i.is_finite() && *i >= 0.0),
+            "{touching:?}"
+        );
+        bench.gripper(false).unwrap();
+        assert!(bench.world.pinch_contacts().is_none(), "released");
+    }
+}

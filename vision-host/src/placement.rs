@@ -855,9 +855,7 @@ pub fn turn_room_via(
     regions: &Regions,
     clutter: &[Clutter],
 ) -> Option<BedPose> {
-    let turn =
-        pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad).abs();
-    let leg_m = (turn * TURN_SLIDE_M_PER_RAD).max(TURN_LEG_AFTER_NO_PROGRESS_M);
+    let (_, leg_m) = turn_and_leg(mover, goal, TURN_LEG_AFTER_NO_PROGRESS_M);
     let mut best: Option<(f64, BedPose)> = None;
     for i in -8i32..=8 {
         for j in -8i32..=8 {
@@ -884,8 +882,8 @@ pub fn turn_room_via(
 
 /// A slide turns its pillow fully only while it also moves it at least this far per radian
 /// of the turn (1 cm per 20°). Measured on the twin in isolation (`sim/examples/turn_fold.rs`):
-/// a 60° turn in place turned the pillow 32-35°, 16-38° with a blanket fold against it; the
-/// same turn on a 4 cm slide 56°, and on the way to a via 2-8 cm off and back 59-63°. Moving,
+/// a 60° turn in place turned the pillow 32-35°, 16-39° with a blanket fold against it; the
+/// same turn on a 4 cm slide 56°, and on the way to a via 2-10 cm off and back 58-62°. Moving,
 /// the fabric's friction opposes the motion along the slide, and little of it the turn.
 pub const TURN_SLIDE_M_PER_RAD: f64 = 0.01 / (20.0 * std::f64::consts::PI / 180.0);
 
@@ -895,10 +893,18 @@ const TURN_ON_THE_WAY_MIN_RAD: f64 = 20.0 * std::f64::consts::PI / 180.0;
 /// The shortest leg a turn on the way takes ([`turn_on_the_way_via`]).
 pub const TURN_LEG_MIN_M: f64 = 0.03;
 
+/// The size of `mover`'s turn to `goal`'s angle (the shorter way, under a half turn), and the
+/// slide that turn wants: [`TURN_SLIDE_M_PER_RAD`] of it, `min_leg_m` at least.
+fn turn_and_leg(mover: &Estimate, goal: &BedPose, min_leg_m: f64) -> (f64, f64) {
+    let turn =
+        pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad).abs();
+    (turn, (turn * TURN_SLIDE_M_PER_RAD).max(min_leg_m))
+}
+
 /// The shortest leg the next turn of a pillow whose last Move left it no nearer its goal
 /// takes ([`Tried::no_progress`], [`turn_room_via`], [`turn_on_the_way_via`]): with a blanket
-/// fold draped against the pillow, a turn on the way to a via 4 cm off made 47-59° of 61°,
-/// 8 cm off 59-63° (`sim/examples/turn_fold.rs`); seen on the twin (seeds 125 and 157 of the
+/// fold dropped beside the pillow, a turn on the way to a via 4 cm off made 47-60° of 61°,
+/// 8 cm off 58-63° (`sim/examples/turn_fold.rs`); seen on the twin (seeds 125 and 157 of the
 /// four-pillow bench), five Moves through vias 2 cm off turned their pillow 0-10° each.
 pub const TURN_LEG_AFTER_NO_PROGRESS_M: f64 = 0.06;
 
@@ -910,7 +916,7 @@ pub const TURN_LEG_AFTER_NO_PROGRESS_M: f64 = 0.06;
 /// sweeps through another pillow ([`path_crosses`]: touching is allowed, as a pillow already
 /// touching a neighbour would otherwise never turn), the via 3 cm inside R_P; the shortest
 /// such way, of those equally short the one farthest from the other pillows. `None` for a
-/// turn under 20° or a slide long enough.
+/// turn under 20°, a slide long enough, or where no via clears.
 pub fn turn_on_the_way_via(
     mover: &Estimate,
     goal: &BedPose,
@@ -919,9 +925,7 @@ pub fn turn_on_the_way_via(
     clutter: &[Clutter],
     min_leg_m: f64,
 ) -> Option<BedPose> {
-    let turn =
-        pillow_protocol::geometry::half_turn_difference_rad(mover.pose.theta_rad, goal.theta_rad).abs();
-    let leg_m = (turn * TURN_SLIDE_M_PER_RAD).max(min_leg_m);
+    let (turn, leg_m) = turn_and_leg(mover, goal, min_leg_m);
     if turn < TURN_ON_THE_WAY_MIN_RAD || mover.pose.distance_m(goal) >= leg_m {
         return None;
     }
@@ -1569,16 +1573,19 @@ fn action_for(
             && !tried.straight.contains(&e.id))
         .then(|| turn_room_via(e, goal, estimates, regions, clutter))
         .flatten();
-        let on_the_way = (policy.strategy == Strategy::Default && room.is_none() && m.via.is_none())
-            .then(|| {
-                let min_leg_m = if tried.no_progress.contains(&e.id) {
-                    TURN_LEG_AFTER_NO_PROGRESS_M
-                } else {
-                    TURN_LEG_MIN_M
-                };
-                turn_on_the_way_via(e, goal, estimates, regions, clutter, min_leg_m)
-            })
-            .flatten();
+        let on_the_way = (policy.strategy == Strategy::Default
+            && room.is_none()
+            && m.via.is_none()
+            && !tried.straight.contains(&e.id))
+        .then(|| {
+            let min_leg_m = if tried.no_progress.contains(&e.id) {
+                TURN_LEG_AFTER_NO_PROGRESS_M
+            } else {
+                TURN_LEG_MIN_M
+            };
+            turn_on_the_way_via(e, goal, estimates, regions, clutter, min_leg_m)
+        })
+        .flatten();
         if tried.straight.contains(&e.id) {
             m.via = None;
         } else if room.is_some() {
