@@ -1005,6 +1005,70 @@ pub struct Tried {
     /// grasp eight drags in a row): the next drag grasps elsewhere along the edge
     /// ([`crate::clutter::drag_landing`]).
     pub stuck_drags: BTreeMap<u32, Vec<f64>>,
+    /// Pairs of goals whose pillows, once placed, were pushed off by the other's action
+    /// ([`Spacing`]): aimed further apart ([`spread_goals`]).
+    pub spaced: Vec<Spacing>,
+}
+
+/// Default strategy: two goals a pillow placed on one was pushed off by the action of the
+/// other's pillow, `push_m` (its largest such displacement). Seen on the twin: two pillows on
+/// goals 2-4 cm apart, with a blanket fold lying flat between them (too low for the clutter
+/// the host sees), pushed each other 3-5 cm off their goals, Move after Move, until one had
+/// used its actions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spacing {
+    pub goals: (usize, usize),
+    pub push_m: f64,
+}
+
+/// A pillow placed at a decision: its id, its goal (an index into the task's goals) and its
+/// pose on the estimates.
+pub type PlacedPillow = (u32, usize, BedPose);
+
+/// How far a placed pillow must be displaced by another's action to space their goals.
+pub const SPACING_PUSH_MIN_M: f64 = 0.01;
+/// Goals spaced only where their footprints (the nominal pillow) come within this of each
+/// other: a push from further off is a slide through, which the look-ahead weighs.
+pub const SPACING_GAP_M: f64 = 0.08;
+/// The most a goal's aimed point moves from the goal ([`spread_goals`]), as a share of ε.
+pub const SPREAD_MAX_OF_EPSILON: f64 = 0.6;
+
+/// Records in `spaced` that the action of the pillow on goal `mover_goal` pushed a pillow off
+/// its goal: each `before` (a pillow other than the mover, placed at that decision: its id,
+/// goal and pose) that is now displaced by [`SPACING_PUSH_MIN_M`] or more and no longer within
+/// the aim ([`Policy::aim`] of ε) of its goal, where the two goals' footprints come within
+/// [`SPACING_GAP_M`]. A pair seen again keeps its largest push.
+pub fn note_pushed_off(
+    spaced: &mut Vec<Spacing>,
+    mover_goal: usize,
+    before: &[PlacedPillow],
+    estimates: &[Estimate],
+    goals: &[BedPose],
+    policy: &Policy,
+) {
+    let aim = Tolerance {
+        position_m: policy.tolerance.position_m * policy.aim,
+        angle_rad: policy.tolerance.angle_rad * policy.aim,
+    };
+    let near = (NOMINAL_LENGTH_M + SPACING_GAP_M, NOMINAL_WIDTH_M + SPACING_GAP_M);
+    for (id, g, was) in before {
+        let Some(now) = estimates.iter().find(|e| e.id == *id) else {
+            continue;
+        };
+        let push_m = was.distance_m(&now.pose);
+        if *g == mover_goal
+            || push_m < SPACING_PUSH_MIN_M
+            || aim.accepts(&now.pose, &goals[*g])
+            || !crate::serve::footprints_overlap(&goals[*g], &goals[mover_goal], near)
+        {
+            continue;
+        }
+        let pair = ((*g).min(mover_goal), (*g).max(mover_goal));
+        match spaced.iter_mut().find(|s| s.goals == pair) {
+            Some(s) => s.push_m = s.push_m.max(push_m),
+            None => spaced.push(Spacing { goals: pair, push_m }),
+        }
+    }
 }
 
 /// Decides the next action. `tried.given_up` pillows are not acted on again.
@@ -1023,7 +1087,7 @@ pub fn decide(
     clutter: &[Clutter],
 ) -> (Decision, Vec<Option<usize>>) {
     // where each goal's pillow is aimed: the same for every candidate and look-ahead step
-    let aimed = spread_goals(goals, regions, policy);
+    let aimed = spread_goals(goals, regions, policy, &tried.spaced);
     let (ordered, goal_of) = match candidates(estimates, goals, &aimed, regions, policy, tried, clutter) {
         Candidates::Finished(goal_of) => return (Decision::Finished, goal_of),
         Candidates::Ordered(c, goal_of) => (c, goal_of),
@@ -1364,43 +1428,73 @@ const CROWDED_GAP_M: f64 = 0.04;
 /// (at most 1.5 cm), inside ε, so the two pillows end further apart (the goal itself where that
 /// point would leave R_P). Seen on the twin: two pillows on goals 1.7 cm and 4 cm apart pushed each other
 /// 5-7 cm off them, Move after Move, until both had used their actions (a slide's leading edge
-/// drags the pillowcase beyond the estimated footprint). The paper's: the goals themselves.
-fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy) -> Vec<BedPose> {
+/// drags the pillowcase beyond the estimated footprint). The goals of a [`Spacing`] pair are
+/// each moved a further half of its push away from the other, the whole shift at most
+/// [`SPREAD_MAX_OF_EPSILON`] of ε (where that leaves R_P, the shift without it). The paper's:
+/// the goals themselves.
+fn spread_goals(goals: &[BedPose], regions: &Regions, policy: &Policy, spaced: &[Spacing]) -> Vec<BedPose> {
     if policy.strategy != Strategy::Default {
         return goals.to_vec();
     }
     let shift = (0.4 * policy.tolerance.position_m).min(0.015);
+    let most = SPREAD_MAX_OF_EPSILON * policy.tolerance.position_m;
     let size = (NOMINAL_LENGTH_M + CROWDED_GAP_M, NOMINAL_WIDTH_M + CROWDED_GAP_M);
+    let away = |goal: &BedPose, other: &BedPose| {
+        let d = goal.distance_m(other).max(1e-9);
+        ((goal.x_m - other.x_m) / d, (goal.y_m - other.y_m) / d)
+    };
+    // a cell inside the announced outline: the hello's R_P is the edge's grid simplified by
+    // half a cell, and the edge checks the grid (seen on the twin: a point 1.5 cm from a goal
+    // by R_P's side was inside the outline and refused by the edge, three times)
+    let shifted = |goal: &BedPose, (vx, vy): (f64, f64)| {
+        let to = BedPose::new(goal.x_m + vx, goal.y_m + vy, goal.theta_rad);
+        placeable_within(regions, to.x_m, to.y_m, regions.resolution_m).then_some(to)
+    };
     goals
         .iter()
         .enumerate()
         .map(|(g, goal)| {
             let (mut ax, mut ay) = (0.0, 0.0);
             for (h, other) in goals.iter().enumerate() {
-                let d = goal.distance_m(other);
-                if h != g && d > 1e-6 && crate::serve::footprints_overlap(goal, other, size) {
-                    ax += (goal.x_m - other.x_m) / d;
-                    ay += (goal.y_m - other.y_m) / d;
+                if h != g
+                    && goal.distance_m(other) > 1e-6
+                    && crate::serve::footprints_overlap(goal, other, size)
+                {
+                    let (ux, uy) = away(goal, other);
+                    ax += ux;
+                    ay += uy;
                 }
             }
             let n = ax.hypot(ay);
+            let crowded = if n < 1e-6 {
+                (0.0, 0.0)
+            } else {
+                (shift * ax / n, shift * ay / n)
+            };
+            let (mut vx, mut vy) = crowded;
+            for s in spaced {
+                let h = match s.goals {
+                    (a, b) if a == g => b,
+                    (a, b) if b == g => a,
+                    _ => continue,
+                };
+                let (ux, uy) = away(goal, &goals[h]);
+                vx += ux * s.push_m / 2.0;
+                vy += uy * s.push_m / 2.0;
+            }
+            let v = vx.hypot(vy);
+            if v > most {
+                (vx, vy) = (vx * most / v, vy * most / v);
+            }
+            if (vx, vy) != crowded
+                && let Some(to) = shifted(goal, (vx, vy))
+            {
+                return to;
+            }
             if n < 1e-6 {
                 return *goal;
             }
-            let to = BedPose::new(
-                goal.x_m + shift * ax / n,
-                goal.y_m + shift * ay / n,
-                goal.theta_rad,
-            );
-            // a cell inside the announced outline: the hello's R_P is the edge's grid
-            // simplified by half a cell, and the edge checks the grid (seen on the twin: a
-            // point 1.5 cm from a goal by R_P's side was inside the outline and refused by the
-            // edge, three times)
-            if placeable_within(regions, to.x_m, to.y_m, regions.resolution_m) {
-                to
-            } else {
-                *goal
-            }
+            shifted(goal, crowded).unwrap_or(*goal)
         })
         .collect()
 }
@@ -1568,6 +1662,11 @@ fn action_for(
     let drag_first = tried.drag_first.contains(&e.id);
     if regions.in_placeable(e.pose.x_m, e.pose.y_m) && !drag_first {
         let mut m = pillow_move(pillow, *goal, policy);
+        if policy.strategy == Strategy::Default
+            && let Some(via) = m.via
+        {
+            m.via = overshoot_clear_of_others(e, goal, &via, estimates);
+        }
         let room = (policy.strategy == Strategy::Default
             && tried.no_progress.contains(&e.id)
             && !tried.straight.contains(&e.id))
@@ -1648,6 +1747,66 @@ fn action_for(
         grasp_shift_m: 0.0,
         speed_percent: policy.speed_percent,
     }))
+}
+
+/// How close the default's fine-move overshoot ([`pillow_move`]) may bring its pillow to
+/// another: no closer than this, or than the target itself comes.
+pub const OVERSHOOT_CLEAR_M: f64 = 0.03;
+
+/// The gap between `mover`'s footprint at `at` and `other`'s (both the larger of the two
+/// sizes, as [`meets`]), to a millimetre; 0 where they overlap, `cap_m` at most.
+fn clearance_m(at: &BedPose, mover: &Estimate, other: &Estimate, cap_m: f64) -> f64 {
+    if meets(at, mover, other, 1.0, 0.0) {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, cap_m);
+    if !meets(at, mover, other, 1.0, hi) {
+        return cap_m;
+    }
+    while hi - lo > 0.001 {
+        let mid = 0.5 * (lo + hi);
+        if meets(at, mover, other, 1.0, mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// Default strategy: the fine move's overshoot `via` past `goal`, shortened (by thirds, down
+/// to the turn alone, or none) until it brings `mover` no nearer to any other pillow than
+/// [`OVERSHOOT_CLEAR_M`] or than `goal` does. Seen on the twin: a pillow pushed a few
+/// centimetres off its goal by its neighbour's Move came back with an overshoot 3 cm towards
+/// that neighbour, which pushed it off its own goal in turn, Move after Move, until one had
+/// used its actions.
+fn overshoot_clear_of_others(
+    mover: &Estimate,
+    goal: &BedPose,
+    via: &BedPose,
+    estimates: &[Estimate],
+) -> Option<BedPose> {
+    let clear = OVERSHOOT_CLEAR_M;
+    let others: Vec<(&Estimate, f64)> = estimates
+        .iter()
+        .filter(|o| o.id != mover.id)
+        .map(|o| (o, clearance_m(goal, mover, o, clear).min(clear)))
+        .collect();
+    let turned = pillow_protocol::geometry::half_turn_difference_rad(goal.theta_rad, via.theta_rad);
+    for k in [3.0, 2.0, 1.0, 0.0] {
+        let at = BedPose::new(
+            goal.x_m + (via.x_m - goal.x_m) * k / 3.0,
+            goal.y_m + (via.y_m - goal.y_m) * k / 3.0,
+            via.theta_rad,
+        );
+        if others
+            .iter()
+            .all(|(o, need)| clearance_m(&at, mover, o, clear) + 1e-9 >= *need)
+        {
+            return (k > 0.0 || turned.abs() > 1e-6).then_some(at);
+        }
+    }
+    None
 }
 
 /// A straight Pillow Move of `pillow` to `target`, grasped `offset` (pillow frame) from its centre.
@@ -1967,6 +2126,8 @@ pub async fn run_task(
     let mut last_move: Option<(u32, usize, BedPose)> = None;
     // the last drag done: its pillow, pose before it and grasp shift (default: did it move?)
     let mut last_drag: Option<(u32, BedPose, f64)> = None;
+    // default: the last Move's goal and the other pillows placed before it (id, goal, pose)
+    let mut placed_before: Option<(usize, Vec<PlacedPillow>)> = None;
     let robot = link.robot.clone();
     let make =
         |state: TaskState, message: String, per: &BTreeMap<u32, PillowProgress>, it: u32, actions: u32| {
@@ -2092,6 +2253,20 @@ pub async fn run_task(
             if no_progress(&before, &e.pose, &task.goals[g], &policy.tolerance) {
                 tracing::debug!(iteration, pillow = id, "no nearer its goal after its Move");
                 tried.no_progress.push(id);
+            }
+        }
+        if let Some((mover_goal, before)) = placed_before.take() {
+            let known = tried.spaced.len();
+            note_pushed_off(
+                &mut tried.spaced,
+                mover_goal,
+                &before,
+                &estimates,
+                &task.goals,
+                &policy,
+            );
+            for s in &tried.spaced[known..] {
+                tracing::debug!(iteration, goals = ?s.goals, push_m = s.push_m, "a placed pillow pushed off by its neighbour's Move: their goals aimed apart");
             }
         }
         if let Some((id, before, shift)) = last_drag.take()
@@ -2266,6 +2441,14 @@ pub async fn run_task(
             tried.refined.push(pillow);
         }
         tracing::debug!(iteration, pillow, goal, "action: {action:?}");
+        let placed_now: Vec<PlacedPillow> = estimates
+            .iter()
+            .zip(&goal_of)
+            .filter_map(|(e, g)| {
+                let g = (*g)?;
+                (e.id != pillow && is_placed(e, &task.goals[g], &policy, &tried)).then_some((e.id, g, e.pose))
+            })
+            .collect();
         let what = crate::edge_link::action_name(&action);
         let p = make(
             TaskState::Running,
@@ -2294,6 +2477,9 @@ pub async fn run_task(
                 && let (Action::PillowMove(_), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow))
             {
                 last_move = Some((pillow, goal, e.pose));
+                if task.strategy == Strategy::Default {
+                    placed_before = Some((goal, placed_now));
+                }
             }
             if task.strategy == Strategy::Default
                 && let (Action::PillowDrag(d), Some(e)) = (&shown, estimates.iter().find(|e| e.id == pillow))
@@ -2582,7 +2768,7 @@ mod tests {
         // decide sends it that way (pillow 1 is already at its goal; the goals crowd each
         // other, so the pillow is aimed 1.5 cm away from the other's: round it to there)
         let goals = [goal, other.pose];
-        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default))[0];
+        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default), &[])[0];
         assert!(aimed.distance_m(&goal) > 0.01);
         let via = detour(&mover, &aimed, &both, &r, &[]).expect("a way round");
         match decide_fresh(&both, &goals, &r, Strategy::Default).0 {
@@ -2735,7 +2921,7 @@ mod tests {
             BedPose::new(0.20, 0.0, 83f64.to_radians()),
         ];
         let p = policy(Strategy::Default);
-        let aimed = spread_goals(&goals, &r, &p);
+        let aimed = spread_goals(&goals, &r, &p, &[]);
         let Candidates::Ordered(c, goal_of) =
             candidates(&both, &goals, &aimed, &r, &p, &Tried::default(), &[])
         else {
@@ -3041,7 +3227,7 @@ mod tests {
             BedPose::new(0.30, -0.26, 0.0),
         ];
         let p = policy(Strategy::Default);
-        let aimed = spread_goals(&goals, &r, &p);
+        let aimed = spread_goals(&goals, &r, &p, &[]);
         let apart = |a: &[BedPose]| a[0].distance_m(&a[1]);
         assert!(apart(&aimed) > apart(&goals) + 0.025, "{aimed:?}");
         for (a, g) in aimed.iter().zip(&goals).take(2) {
@@ -3053,7 +3239,7 @@ mod tests {
         // a goal by R_P's side whose aimed point would come within a cell of it: the goal
         // itself (the edge checks a grid the outline simplifies by half a cell)
         let by_side = [BedPose::new(0.30, -0.28, 0.0), BedPose::new(0.30, -0.16, 0.0)];
-        let aimed_by_side = spread_goals(&by_side, &r, &p);
+        let aimed_by_side = spread_goals(&by_side, &r, &p, &[]);
         assert_eq!(aimed_by_side[0], by_side[0], "{aimed_by_side:?}");
         assert!(aimed_by_side[1].y_m > by_side[1].y_m + 0.01, "{aimed_by_side:?}");
         // the Move of a pillow in R_P goes to the aimed point, not the goal
@@ -3075,7 +3261,128 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // the paper's strategy aims at the goals themselves
-        assert_eq!(spread_goals(&goals, &r, &policy(Strategy::Paper)), goals.to_vec());
+        assert_eq!(
+            spread_goals(&goals, &r, &policy(Strategy::Paper), &[]),
+            goals.to_vec()
+        );
+    }
+
+    #[test]
+    fn a_placed_pillow_pushed_off_by_its_neighbours_move_spaces_their_goals() {
+        let r = regions();
+        let p = policy(Strategy::Default);
+        // two goals side by side, 3 cm apart (crowded), and one well clear of both
+        let goals = [
+            BedPose::new(0.25, 0.0, 0.0),
+            BedPose::new(0.25, 0.16, 0.0),
+            BedPose::new(0.25, -0.25, 0.0),
+        ];
+        let at = |id: u32, x: f64, y: f64| est(id, x, y, 0.0);
+        let before = [(1, 1, goals[1]), (2, 2, goals[2])];
+        let mut spaced = Vec::new();
+        // pushed 0.5 cm, or 1.2 cm and still within the aim (0.85 ε): not spaced
+        for y in [0.165, 0.172] {
+            note_pushed_off(
+                &mut spaced,
+                0,
+                &before,
+                &[at(1, 0.25, y), at(2, 0.25, -0.25)],
+                &goals,
+                &p,
+            );
+            assert!(spaced.is_empty(), "{spaced:?}");
+        }
+        // pushed 3.5 cm off, out of the aim: spaced; the far goal's pillow pushed 4 cm is not
+        // (their footprints 12 cm apart), nor a pillow on the mover's own goal
+        note_pushed_off(
+            &mut spaced,
+            0,
+            &before,
+            &[at(1, 0.25, 0.195), at(2, 0.25, -0.29)],
+            &goals,
+            &p,
+        );
+        assert_eq!(spaced.len(), 1, "{spaced:?}");
+        assert_eq!(spaced[0].goals, (0, 1));
+        assert!((spaced[0].push_m - 0.035).abs() < 1e-9);
+        note_pushed_off(
+            &mut spaced,
+            1,
+            &[(1, 1, goals[1])],
+            &[at(1, 0.25, 0.21)],
+            &goals,
+            &p,
+        );
+        assert_eq!(spaced.len(), 1, "{spaced:?}");
+        // pushed again, further: the pair keeps its largest push, once
+        note_pushed_off(&mut spaced, 0, &before[..1], &[at(1, 0.25, 0.20)], &goals, &p);
+        assert_eq!(spaced.len(), 1);
+        assert!((spaced[0].push_m - 0.04).abs() < 1e-9, "{spaced:?}");
+        // spaced goals are aimed further apart than crowded ones, each at most 0.6 ε off
+        let plain = spread_goals(&goals, &r, &p, &[]);
+        let apart = spread_goals(&goals, &r, &p, &spaced);
+        let gap = |a: &[BedPose]| a[0].distance_m(&a[1]);
+        assert!(gap(&apart) > gap(&plain) + 0.01, "{plain:?} {apart:?}");
+        for (a, g) in apart.iter().zip(&goals) {
+            assert!(a.distance_m(g) <= SPREAD_MAX_OF_EPSILON * p.tolerance.position_m + 1e-9);
+        }
+        assert_eq!(apart[2], goals[2]);
+        // a goal by R_P's side whose spaced point would leave it keeps the crowded shift
+        let by_side = [BedPose::new(0.25, 0.11, 0.0), BedPose::new(0.25, 0.27, 0.0)];
+        let pair = [Spacing {
+            goals: (0, 1),
+            push_m: 0.04,
+        }];
+        let plain = spread_goals(&by_side, &r, &p, &[]);
+        let apart = spread_goals(&by_side, &r, &p, &pair);
+        assert_eq!(apart[1], plain[1], "{apart:?}");
+        assert!(apart[0].y_m < plain[0].y_m - 0.005, "{plain:?} {apart:?}");
+        // the paper's strategy: the goals themselves
+        assert_eq!(
+            spread_goals(&goals, &r, &policy(Strategy::Paper), &spaced),
+            goals.to_vec()
+        );
+    }
+
+    #[test]
+    fn a_fine_moves_overshoot_comes_no_nearer_to_a_neighbour() {
+        let r = regions();
+        let p = policy(Strategy::Default);
+        // 2 cm short of its goal, straight towards it: the fine move overshoots 3 cm past it
+        let mover = est(0, 0.25, -0.02, 0.0);
+        let goal = BedPose::new(0.25, 0.0, 0.0);
+        let via = |others: &[Estimate]| {
+            let mut all = vec![mover];
+            all.extend_from_slice(others);
+            match action_for(&mover, &goal, &all, &r, &p, &Tried::default(), &[]) {
+                Some(Action::PillowMove(m)) => m.via,
+                other => panic!("{other:?}"),
+            }
+        };
+        let free = via(&[]).expect("an overshoot with nothing near");
+        assert!((free.y_m - 0.03).abs() < 1e-9, "{free:?}");
+        // a pillow behind it, or 7 cm beyond the goal's footprint: the same overshoot
+        assert_eq!(via(&[est(1, 0.25, -0.17, 0.0)]), Some(free));
+        assert_eq!(via(&[est(1, 0.25, 0.20, 0.0)]), Some(free));
+        // 4.5 cm beyond it: shortened to keep 3 cm clear (a third left)
+        let short = via(&[est(1, 0.25, 0.175, 0.0)]).expect("a shorter overshoot");
+        assert!((short.y_m - 0.01).abs() < 1e-9, "{short:?}");
+        // 3 cm beyond it: no overshoot towards it at all
+        assert_eq!(via(&[est(1, 0.25, 0.16, 0.0)]), None);
+        // the paper's naive move has none anyway
+        let naive = action_for(
+            &mover,
+            &goal,
+            &[mover],
+            &r,
+            &policy(Strategy::Paper),
+            &Tried::default(),
+            &[],
+        );
+        assert!(
+            matches!(naive, Some(Action::PillowMove(PillowMove { via: None, .. }))),
+            "{naive:?}"
+        );
     }
 
     #[test]
@@ -3237,7 +3544,7 @@ mod tests {
         assert!(drag_lands_on_pillow(&mover, &e));
         let goals = [BedPose::new(0.25, 0.20, q), BedPose::new(0.25, -0.20, 0.0)];
         let (r, p) = (regions(), policy(Strategy::Default));
-        let aimed = spread_goals(&goals, &r, &p);
+        let aimed = spread_goals(&goals, &r, &p, &[]);
         let Candidates::Ordered(c, goal_of) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default(), &[])
         else {
             panic!("finished");
@@ -3402,7 +3709,7 @@ mod tests {
             vec![Some(0), Some(1)],
             "the assignment this case is about"
         );
-        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default));
+        let aimed = spread_goals(&goals, &r, &policy(Strategy::Default), &[]);
         let Candidates::Ordered(greedy, _) = candidates(
             &e,
             &goals,
@@ -3490,7 +3797,7 @@ mod tests {
         let goals = [BedPose::new(0.33, 0.10, 0.0), BedPose::new(0.30, -0.05, 0.0)];
         let e = [est(0, 0.50, 0.10, 0.0), est(1, 0.30, 0.02, 0.0)];
         for (s, want_blocked) in [(Strategy::Default, false), (Strategy::Paper, true)] {
-            let aimed = spread_goals(&goals, &r, &policy(s));
+            let aimed = spread_goals(&goals, &r, &policy(s), &[]);
             let Candidates::Ordered(c, goal_of) =
                 candidates(&e, &goals, &aimed, &r, &policy(s), &Tried::default(), &[])
             else {
@@ -3516,7 +3823,7 @@ mod tests {
         let e = [est(0, 0.50, 0.0, 0.0), est(1, 0.36, 0.0, 0.0)];
         for (s, want_blocked) in [(Strategy::Default, true), (Strategy::Paper, false)] {
             let p = policy(s);
-            let aimed = spread_goals(&goals, &r, &p);
+            let aimed = spread_goals(&goals, &r, &p, &[]);
             let Candidates::Ordered(c, _) = candidates(&e, &goals, &aimed, &r, &p, &Tried::default(), &[])
             else {
                 panic!("finished")
@@ -3639,7 +3946,7 @@ mod tests {
             ..policy(Strategy::Default)
         };
         // pillow 2's goal, as the default aims it
-        let goal = spread_goals(&goals, &r, &p)[3];
+        let goal = spread_goals(&goals, &r, &p, &[])[3];
         let mover = all[3];
         let drag = |target: BedPose| {
             Action::PillowDrag(PillowDrag {
@@ -3735,7 +4042,7 @@ mod tests {
             ..policy(Strategy::Default)
         };
         let tried = Tried::default();
-        let aimed = spread_goals(&goals, &r, &p);
+        let aimed = spread_goals(&goals, &r, &p, &[]);
         let Candidates::Ordered(ordered, _) = candidates(&all, &goals, &aimed, &r, &p, &tried, &clutter)
         else {
             panic!("the task is not finished")
