@@ -156,6 +156,14 @@ impl Policy {
             bed: None,
         }
     }
+
+    /// ε scaled by [`Policy::aim`]: where a pillow is first aimed ([`is_placed`]).
+    pub fn aim_tolerance(&self) -> Tolerance {
+        Tolerance {
+            position_m: self.tolerance.position_m * self.aim,
+            angle_rad: self.tolerance.angle_rad * self.aim,
+        }
+    }
 }
 
 /// How the pillows are assigned to goals: `goal_of[i]` for `estimates[i]` (None: no goal).
@@ -691,7 +699,25 @@ fn contact_normal_rad(
 /// `sim/examples/clip_push.rs`, a 20 × 13 cm pillow slid 23 cm across its long axis carried a
 /// pillow whose end it overlapped by 0.5-6.5 cm 25-38 cm along, over the near edge, where the
 /// centre-to-centre normal this model used before let it go after 1-4 cm.
-fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Estimate> {
+///
+/// `reach_m(e)` above 0: pillow `e` is met, and pushed until clear, while the footprints come
+/// within that of each other (one already that near the mover where it starts is met as
+/// above: sliding away from a neighbour does not push it).
+fn pushed(
+    mover: &Estimate,
+    poses: &[BedPose],
+    estimates: &[Estimate],
+    reach_m: &dyn Fn(&Estimate) -> f64,
+) -> Vec<Estimate> {
+    let near_start: Vec<u32> = estimates
+        .iter()
+        .filter(|e| e.id != mover.id && reach_m(e) > 0.0 && meets(&mover.pose, mover, e, 1.0, reach_m(e)))
+        .map(|e| e.id)
+        .collect();
+    let meet = |at: &BedPose, e: &Estimate| match reach_m(e) {
+        r if r > 0.0 && !near_start.contains(&e.id) => meets(at, mover, e, 1.0, r),
+        _ => meets(at, mover, e, 0.9, 0.0),
+    };
     let mut out = estimates.to_vec();
     let mut prev = mover.pose;
     for at in poses {
@@ -699,7 +725,7 @@ fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Es
         let moves = (at.x_m - prev.x_m).hypot(at.y_m - prev.y_m) > 1e-6;
         prev = *at;
         for e in out.iter_mut().filter(|e| e.id != mover.id) {
-            if !meets(at, mover, e, 0.9, 0.0) {
+            if !meet(at, e) {
                 continue;
             }
             let normal = if moves {
@@ -723,7 +749,7 @@ fn pushed(mover: &Estimate, poses: &[BedPose], estimates: &[Estimate]) -> Vec<Es
             };
             let (s, c) = dir.sin_cos();
             for _ in 0..20 {
-                if !meets(at, mover, e, 0.9, 0.0) {
+                if !meet(at, e) {
                     break;
                 }
                 e.pose.x_m += 0.005 * c;
@@ -746,7 +772,14 @@ fn pushes_lost(
     slides_lose(mover, &action_legs(action), estimates, regions, bed)
 }
 
-/// How many pillows sliding `mover` straight through `legs` in turn ([`pushed`]) would leave
+/// How near (m) a slide's footprint may come to a pillow outside R_P before [`slides_lose`]
+/// counts it pushed, as far as keeps it that far clear. Seen on the twin (four-pillow seeds 183,
+/// 266 and 342): pillows slid to goals whose footprints came within 1-3 mm of one waiting in
+/// R_A's outer band, not overlapping, pushed it 2-5 cm out of R_A.
+const OUTER_BAND_REACH_M: f64 = 0.03;
+
+/// How many pillows sliding `mover` straight through `legs` in turn ([`pushed`]: one
+/// outside R_P met within [`OUTER_BAND_REACH_M`], the others past touching) would leave
 /// hanging more than [`LOST_OVERHANG_M`] over the bed's edge (off the near edge it falls out of
 /// view) or out of the arm's reach ([`reachable`]) that were on the bed and in reach before.
 /// `bed` `None`: only reach is checked.
@@ -759,8 +792,15 @@ fn slides_lose(
 ) -> usize {
     let mut now = estimates.to_vec();
     let mut from = *mover;
+    let reach_m = |e: &Estimate| {
+        if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+            0.0
+        } else {
+            OUTER_BAND_REACH_M
+        }
+    };
     for to in legs {
-        now = pushed(&from, &sweep_poses(&from, to).0, &now);
+        now = pushed(&from, &sweep_poses(&from, to).0, &now, &reach_m);
         from = Estimate { pose: *to, ..from };
     }
     let kept = |e: &Estimate| {
@@ -1046,10 +1086,7 @@ pub fn note_pushed_off(
     goals: &[BedPose],
     policy: &Policy,
 ) {
-    let aim = Tolerance {
-        position_m: policy.tolerance.position_m * policy.aim,
-        angle_rad: policy.tolerance.angle_rad * policy.aim,
-    };
+    let aim = policy.aim_tolerance();
     let near = (NOMINAL_LENGTH_M + SPACING_GAP_M, NOMINAL_WIDTH_M + SPACING_GAP_M);
     for (id, g, was) in before {
         let Some(now) = estimates.iter().find(|e| e.id == *id) else {
@@ -1299,10 +1336,7 @@ enum Candidates {
 /// accepts ε itself once it has acted on the pillow from inside ε ([`Tried::refined`]).
 fn is_placed(e: &Estimate, goal: &BedPose, policy: &Policy, tried: &Tried) -> bool {
     let t = policy.tolerance;
-    let aim = Tolerance {
-        position_m: t.position_m * policy.aim,
-        angle_rad: t.angle_rad * policy.aim,
-    };
+    let aim = policy.aim_tolerance();
     aim.accepts(&e.pose, goal) || (tried.refined.contains(&e.id) && t.accepts(&e.pose, goal))
 }
 
@@ -1318,10 +1352,7 @@ fn hold_to_aim(
     goals: &[BedPose],
     policy: &Policy,
 ) {
-    let aim = Tolerance {
-        position_m: policy.tolerance.position_m * policy.aim,
-        angle_rad: policy.tolerance.angle_rad * policy.aim,
-    };
+    let aim = policy.aim_tolerance();
     refined.retain(|id| {
         !estimates
             .iter()
@@ -2441,14 +2472,20 @@ pub async fn run_task(
             tried.refined.push(pillow);
         }
         tracing::debug!(iteration, pillow, goal, "action: {action:?}");
-        let placed_now: Vec<PlacedPillow> = estimates
-            .iter()
-            .zip(&goal_of)
-            .filter_map(|(e, g)| {
-                let g = (*g)?;
-                (e.id != pillow && is_placed(e, &task.goals[g], &policy, &tried)).then_some((e.id, g, e.pose))
-            })
-            .collect();
+        // (default) the others placed now, to tell after a Move which it pushed off
+        let placed_now: Vec<PlacedPillow> = if task.strategy == Strategy::Default {
+            estimates
+                .iter()
+                .zip(&goal_of)
+                .filter_map(|(e, g)| {
+                    let g = (*g)?;
+                    (e.id != pillow && is_placed(e, &task.goals[g], &policy, &tried))
+                        .then_some((e.id, g, e.pose))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let what = crate::edge_link::action_name(&action);
         let p = make(
             TaskState::Running,
@@ -3893,7 +3930,7 @@ mod tests {
         let to = BedPose::new(0.20, 0.0, half_turn);
         let poses = sweep_poses(&mover, &to).0;
         let moved = |other: Estimate| {
-            let after = pushed(&mover, &poses, &[mover, other]);
+            let after = pushed(&mover, &poses, &[mover, other], &|_| 0.0);
             (
                 after[1].pose.x_m - other.pose.x_m,
                 after[1].pose.y_m - other.pose.y_m,
@@ -3915,11 +3952,60 @@ mod tests {
             &along,
             &sweep_poses(&along, &to).0,
             &[along, est(1, 0.40, 0.11, 0.0)],
+            &|_| 0.0,
         );
         let (dx, dy) = (after[1].pose.x_m - 0.40, after[1].pose.y_m - 0.11);
         assert!(dx.abs() < 0.005 && dy > 0.0 && dy < 0.02, "{dx} {dy}");
         // clear of the slide: not moved
         assert_eq!(moved(est(1, 0.30, 0.25, 0.0)), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_slide_ending_beside_a_pillow_in_the_outer_band_counts_it_pushed_out_of_reach() {
+        // four-pillow seed 266's fourth decision: pillow 1 slid to its goal (through a via),
+        // whose footprint comes within 1 mm of pillow 3's in R_A's outer band; on the twin
+        // pillow 3 was pushed 2.2 cm further out, beyond reach, and the run failed
+        let (bed, r) = paper_site();
+        let e = |id, x, y, deg: f64| est(id, x, y, deg.to_radians());
+        let all = [
+            e(2, 0.259, 0.247, 47.6),
+            e(0, 0.220, -0.295, -4.3),
+            e(3, 0.504, 0.157, -79.7),
+            e(1, 0.311, -0.014, 4.8),
+        ];
+        assert!(!r.in_placeable(0.504, 0.157) && reachable(&r, &all[2], Strategy::Default));
+        let mover = all[3];
+        let slide = Action::PillowMove(PillowMove {
+            pillow: PillowRef {
+                id: mover.id,
+                pose: mover.pose,
+                size: mover.size,
+            },
+            target: BedPose::new(0.349, 0.065, 6.2f64.to_radians()),
+            via: Some(BedPose::new(0.330, 0.046, 64.0f64.to_radians())),
+            grasp_offset_m: [0.0, 0.0],
+            speed_percent: 40,
+        });
+        assert_eq!(pushes_lost(&mover, &slide, &all, &r, Some(&bed)), 1);
+        // met past touching only (the model before), it is not pushed at all
+        let legs = action_legs(&slide);
+        let mut now = all.to_vec();
+        let mut from = mover;
+        for to in &legs {
+            now = pushed(&from, &sweep_poses(&from, to).0, &now, &|_| 0.0);
+            from = Estimate { pose: *to, ..from };
+        }
+        assert_eq!(now[2].pose, all[2].pose);
+        // a pillow within the reach where the slide starts, slid away from: not pushed
+        let beside = est(5, 0.45, 0.16, 0.0);
+        let away = est(6, 0.45, 0.0, 0.0);
+        let after = pushed(
+            &away,
+            &sweep_poses(&away, &BedPose::new(0.30, 0.0, 0.0)).0,
+            &[away, beside],
+            &|_| OUTER_BAND_REACH_M,
+        );
+        assert_eq!(after[1].pose, beside.pose);
     }
 
     #[test]
