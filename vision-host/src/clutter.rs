@@ -20,6 +20,30 @@ pub struct Clutter {
     pub height_m: f64,
 }
 
+impl Clutter {
+    /// Whether it is a flat blanket fold: raised less than [`ClutterParams::default`]'s
+    /// height ([`flat_folds`]). Only a drag's pull counts what it carries of these.
+    pub fn is_flat(&self) -> bool {
+        self.height_m < ClutterParams::default().min_height_m
+    }
+}
+
+/// The flat blanket folds on `overhead`: blobs raised at least [`FLAT_FOLD_MIN_HEIGHT_M`] and
+/// nowhere as high as [`ClutterParams::default`]'s height (those are in [`clutter_of`]'s).
+pub fn flat_folds(overhead: &Overhead, pillows: &[Estimate]) -> Vec<Clutter> {
+    let params = ClutterParams {
+        min_height_m: FLAT_FOLD_MIN_HEIGHT_M,
+        ..ClutterParams::default()
+    };
+    let mut folds = clutter_of(overhead, pillows, &params);
+    folds.retain(Clutter::is_flat);
+    folds
+}
+
+/// The height (m) above the bed top from which a cell may be a flat fold (the twin's stand
+/// 0.8 cm).
+pub const FLAT_FOLD_MIN_HEIGHT_M: f64 = 0.006;
+
 /// How a blob is told from the bed and the pillows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClutterParams {
@@ -396,6 +420,14 @@ mod tests {
         assert!((c[0].height_m - 0.03).abs() < 1e-6);
         // with no pillow estimate, the pillow's raised cells are clutter too
         assert_eq!(clutter_of(&o, &[], &ClutterParams::default()).len(), 2);
+        // the flat fold is one of the flat folds, alone: the toy is clutter already
+        let folds = flat_folds(&o, &[p]);
+        assert_eq!(folds.len(), 1, "{folds:?}");
+        assert!(
+            (folds[0].x_m - 0.25).abs() < 0.003 && (folds[0].y_m - 0.15).abs() < 0.003,
+            "{folds:?}"
+        );
+        assert!(folds[0].is_flat() && !c[0].is_flat());
     }
 
     #[test]

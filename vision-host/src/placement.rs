@@ -315,7 +315,7 @@ pub fn free_drag_target(
         .map(|p| {
             let at_p = Estimate { pose: *p, ..*mover };
             let after = then_to.map_or(0.0, |goal| sweep_overlap_m(&at_p, goal, estimates, clutter));
-            let push = sweep_overlap_m(mover, p, estimates, clutter) + after;
+            let push = drag_overlap_m(mover, p, estimates, clutter) + after;
             // each slide on the estimates as they are now, as the push is
             let loses = slides_lose(mover, &[*p], estimates, regions, bed)
                 + then_to.map_or(0, |goal| slides_lose(&at_p, &[*goal], estimates, regions, bed));
@@ -478,17 +478,25 @@ fn sweep_poses(mover: &Estimate, goal: &BedPose) -> (Vec<BedPose>, f64) {
 /// How far (metres of the slide, in 2 cm steps) `mover`'s footprint overlaps another pillow's
 /// while sliding straight to `goal`: about how far that pillow would be pushed.
 fn sweep_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
-    weighted_overlap_m(mover, goal, estimates, clutter, &|_| 1.0)
+    weighted_overlap_m(mover, goal, estimates, clutter, &|_| 1.0, false)
+}
+
+/// [`sweep_overlap_m`] for a drag's pull: the flat folds it meets are carried too
+/// ([`Clutter::is_flat`]).
+fn drag_overlap_m(mover: &Estimate, goal: &BedPose, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
+    weighted_overlap_m(mover, goal, estimates, clutter, &|_| 1.0, true)
 }
 
 /// [`sweep_overlap_m`] with each step (of the slide, or of a carried blob's path) counted at
-/// the largest `weight` among the pillows it pushes.
+/// the largest `weight` among the pillows it pushes; flat folds carried only `with_flat` (a
+/// drag's pull, [`carried_push_m`]).
 fn weighted_overlap_m(
     mover: &Estimate,
     goal: &BedPose,
     estimates: &[Estimate],
     clutter: &[Clutter],
     weight: &dyn Fn(&Estimate) -> f64,
+    with_flat: bool,
 ) -> f64 {
     let (poses, step_m) = sweep_poses(mover, goal);
     let overlapping: f64 = poses
@@ -502,7 +510,7 @@ fn weighted_overlap_m(
                 .fold(0.0, f64::max)
         })
         .sum();
-    overlapping * step_m + carried_push_m(mover, &poses, estimates, clutter, weight)
+    overlapping * step_m + carried_push_m(mover, &poses, estimates, clutter, weight, with_flat)
 }
 
 /// How far the clutter that `mover` meets on its slide through `poses` (from
@@ -510,13 +518,16 @@ fn weighted_overlap_m(
 /// leading edge for the rest of the slide, and its straight path then counts, 1 cm at a time,
 /// where its centre lies inside another pillow's footprint (at the largest `weight` of those).
 /// Seen on the twin: a drag carried toys 20 cm into a pillow on the pull's line and pushed it
-/// over the bed's near edge.
+/// over the bed's near edge. The flat blanket folds ([`Clutter::is_flat`]) count only
+/// `with_flat`, for a drag's pull: seen on the twin (four-pillow seed 194), a drag carried one
+/// 16 cm and it pushed a pillow placed by the near edge over it.
 fn carried_push_m(
     mover: &Estimate,
     poses: &[BedPose],
     estimates: &[Estimate],
     clutter: &[Clutter],
     weight: &dyn Fn(&Estimate) -> f64,
+    with_flat: bool,
 ) -> f64 {
     let Some(end) = poses.last() else { return 0.0 };
     let reaches = |at: &BedPose, c: &Clutter, e: &Estimate, grow_m: f64| {
@@ -527,6 +538,7 @@ fn carried_push_m(
     };
     clutter
         .iter()
+        .filter(|c| with_flat || !c.is_flat())
         .map(|c| {
             let Some(k) = poses.iter().position(|at| reaches(at, c, mover, c.radius_m)) else {
                 return 0.0;
@@ -1591,8 +1603,9 @@ fn plan_cost(
         // both waiting; the one in R_P was slid to its goal first, through the other, which
         // went out of R_A)
         let weight = |e: &Estimate| nudge_weight(regions, e);
+        let drag = matches!(action, Action::PillowDrag(_));
         cost.push_m += action_sweep(&sim[i], &action, |m, to| {
-            weighted_overlap_m(m, to, &sim, clutter, &weight)
+            weighted_overlap_m(m, to, &sim, clutter, &weight, drag)
         }) + CONTACT_WEIGHT
             * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
         cost.lost += pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref());
@@ -1617,9 +1630,12 @@ fn plan_cost(
 }
 
 /// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
-/// Move's via if it has one.
+/// Move's via if it has one; a drag's with the flat folds it carries ([`drag_overlap_m`]).
 fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
-    action_sweep(mover, action, |m, to| sweep_overlap_m(m, to, estimates, clutter))
+    let drag = matches!(action, Action::PillowDrag(_));
+    action_sweep(mover, action, |m, to| {
+        weighted_overlap_m(m, to, estimates, clutter, &|_| 1.0, drag)
+    })
 }
 
 /// The straight legs `action` slides its pillow through: a Move's via and target, or a Drag's
@@ -2317,9 +2333,12 @@ pub async fn run_task(
                 tried.stuck_drags.remove(&id);
             }
         }
-        // default: what else lies raised on the bed, for the pushes a slide carries along
+        // default: what else lies raised on the bed, for the pushes a slide carries along, and
+        // the flat blanket folds, which only a drag's pull counts (`carried_push_m`)
         let clutter = if task.strategy == Strategy::Default {
-            clutter_of(&perceived.overhead, &estimates, &ClutterParams::default())
+            let mut c = clutter_of(&perceived.overhead, &estimates, &ClutterParams::default());
+            c.extend(crate::clutter::flat_folds(&perceived.overhead, &estimates));
+            c
         } else {
             Vec::new()
         };
@@ -2904,22 +2923,30 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_drag_that_would_carry_a_toy_into_a_pillow_is_aimed_where_it_carries_none() {
-        let r = regions();
+    /// A pillow beyond R_P with its long side to the robot, a pillow on the line to the base,
+    /// the drag's target, where it ends 2.5 cm short of that pillow, and a 6 cm toy against the
+    /// dragged pillow's near side: `(mover, both, to, toy)`.
+    fn pull_towards_a_pillow() -> (Estimate, [Estimate; 2], BedPose, Clutter) {
         let q = std::f64::consts::FRAC_PI_2;
-        // a pillow beyond R_P with its long side to the robot, a 6 cm toy against its near
-        // side, and a pillow on the line to the base that the drag itself ends 2.5 cm short of
         let mover = est(0, 0.52, 0.0, q);
-        let near = est(1, 0.225, 0.0, q);
-        let both = [mover, near];
-        let to = BedPose::new(0.38, 0.0, q);
         let toy = Clutter {
             x_m: 0.425,
             y_m: 0.0,
             radius_m: 0.03,
             height_m: 0.03,
         };
+        (
+            mover,
+            [mover, est(1, 0.225, 0.0, q)],
+            BedPose::new(0.38, 0.0, q),
+            toy,
+        )
+    }
+
+    #[test]
+    fn a_drag_that_would_carry_a_toy_into_a_pillow_is_aimed_where_it_carries_none() {
+        let r = regions();
+        let (mover, both, to, toy) = pull_towards_a_pillow();
         assert!(ends_clear(&mover, &to, &both));
         assert_eq!(sweep_overlap_m(&mover, &to, &both, &[]), 0.0);
         // carried 14 cm at the mover's near side, its centre ends inside the other's footprint
@@ -2939,6 +2966,56 @@ mod tests {
             ends_clear(&mover, &aimed, &both) && r.in_placeable(aimed.x_m, aimed.y_m),
             "{aimed:?}"
         );
+    }
+
+    #[test]
+    fn a_drag_counts_the_flat_fold_it_carries_into_a_pillow_and_a_move_does_not() {
+        // seen on the twin (four-pillow seed 194): a drag pulled its pillow through a flat fold
+        // (1.1 cm, below the clutter's 1.2 cm) lying between it and a pillow placed by the near
+        // edge, and the fold pushed that pillow over it
+        let (mover, both, to, toy) = pull_towards_a_pillow();
+        let fold = Clutter {
+            radius_m: 0.045,
+            height_m: 0.011,
+            ..toy
+        };
+        assert!(fold.is_flat());
+        assert_eq!(drag_overlap_m(&mover, &to, &both, &[]), 0.0);
+        assert!(drag_overlap_m(&mover, &to, &both, &[fold]) > 0.0);
+        // a slide that is not a drag does not count a flat fold; it does a raised one
+        assert_eq!(sweep_overlap_m(&mover, &to, &both, &[fold]), 0.0);
+        let heaped = Clutter {
+            height_m: 0.03,
+            ..fold
+        };
+        assert!(sweep_overlap_m(&mover, &to, &both, &[heaped]) > 0.0);
+        // nor does an action: a drag there pushes, a Move along the same line does not
+        let pillow = PillowRef {
+            id: 0,
+            pose: mover.pose,
+            size: mover.size,
+        };
+        let drag = Action::PillowDrag(PillowDrag {
+            pillow,
+            target: to,
+            grasp_shift_m: 0.0,
+            speed_percent: 40,
+        });
+        assert!(action_push_m(&mover, &drag, &both, &[fold]) > 0.0);
+        let slide = Action::PillowMove(PillowMove {
+            pillow,
+            target: to,
+            grasp_offset_m: [0.0, 0.0],
+            via: None,
+            speed_percent: 40,
+        });
+        assert_eq!(action_push_m(&mover, &slide, &both, &[fold]), 0.0);
+        // and the drag's target is chosen where the fold it carries meets no pillow
+        let r = regions();
+        let plain = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[]).unwrap();
+        assert!(drag_overlap_m(&mover, &plain, &both, &[fold]) > 0.0, "{plain:?}");
+        let aimed = free_drag_target(&mover, &r, 0.04, &both, None, false, None, &[fold]).unwrap();
+        assert_eq!(drag_overlap_m(&mover, &aimed, &both, &[fold]), 0.0, "{aimed:?}");
     }
 
     #[test]
