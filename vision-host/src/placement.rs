@@ -714,21 +714,27 @@ fn contact_normal_rad(
 ///
 /// `reach_m(e)` above 0: pillow `e` is met, and pushed until clear, while the footprints come
 /// within that of each other (one already that near the mover where it starts is met as
-/// above: sliding away from a neighbour does not push it).
+/// above: sliding away from a neighbour does not push it). `reach_m` is asked once per pillow,
+/// where the slide starts.
 fn pushed(
     mover: &Estimate,
     poses: &[BedPose],
     estimates: &[Estimate],
     reach_m: &dyn Fn(&Estimate) -> f64,
 ) -> Vec<Estimate> {
-    let near_start: Vec<u32> = estimates
+    let reach: Vec<f64> = estimates
         .iter()
-        .filter(|e| e.id != mover.id && reach_m(e) > 0.0 && meets(&mover.pose, mover, e, 1.0, reach_m(e)))
-        .map(|e| e.id)
+        .map(|e| match reach_m(e) {
+            r if r > 0.0 && !meets(&mover.pose, mover, e, 1.0, r) => r,
+            _ => 0.0,
+        })
         .collect();
-    let meet = |at: &BedPose, e: &Estimate| match reach_m(e) {
-        r if r > 0.0 && !near_start.contains(&e.id) => meets(at, mover, e, 1.0, r),
-        _ => meets(at, mover, e, 0.9, 0.0),
+    let meet = |at: &BedPose, e: &Estimate, r: f64| {
+        if r > 0.0 {
+            meets(at, mover, e, 1.0, r)
+        } else {
+            meets(at, mover, e, 0.9, 0.0)
+        }
     };
     let mut out = estimates.to_vec();
     let mut prev = mover.pose;
@@ -736,8 +742,8 @@ fn pushed(
         let motion = (at.y_m - prev.y_m).atan2(at.x_m - prev.x_m);
         let moves = (at.x_m - prev.x_m).hypot(at.y_m - prev.y_m) > 1e-6;
         prev = *at;
-        for e in out.iter_mut().filter(|e| e.id != mover.id) {
-            if !meet(at, e) {
+        for (e, &r) in out.iter_mut().zip(&reach).filter(|(e, _)| e.id != mover.id) {
+            if !meet(at, e, r) {
                 continue;
             }
             let normal = if moves {
@@ -761,7 +767,7 @@ fn pushed(
             };
             let (s, c) = dir.sin_cos();
             for _ in 0..20 {
-                if !meet(at, e) {
+                if !meet(at, e, r) {
                     break;
                 }
                 e.pose.x_m += 0.005 * c;
@@ -4035,6 +4041,30 @@ mod tests {
         assert!(dx.abs() < 0.005 && dy > 0.0 && dy < 0.02, "{dx} {dy}");
         // clear of the slide: not moved
         assert_eq!(moved(est(1, 0.30, 0.25, 0.0)), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_pillow_pushed_out_of_rp_part_way_through_a_slide_keeps_the_reach_it_had_where_the_slide_started() {
+        // the mover's leading face meets a pillow in R_P (x 0.15..0.42) and carries it into R_A's
+        // outer band; it is pushed only past touching, as where the slide started, not on to
+        // the outer band's 3 cm clear once it is there
+        let r = regions();
+        let mover = est(0, 0.16, 0.0, 0.0);
+        let to = BedPose::new(0.30, 0.0, 0.0);
+        let other = est(1, 0.40, 0.0, 0.0);
+        assert!(r.in_placeable(other.pose.x_m, other.pose.y_m));
+        let reach = |e: &Estimate| {
+            if r.in_placeable(e.pose.x_m, e.pose.y_m) {
+                0.0
+            } else {
+                OUTER_BAND_REACH_M
+            }
+        };
+        let after = pushed(&mover, &sweep_poses(&mover, &to).0, &[mover, other], &reach)[1];
+        assert!(!r.in_placeable(after.pose.x_m, after.pose.y_m), "{after:?}");
+        // the gap between the mover's leading face (x 0.40) and the pushed pillow's back
+        let gap = after.pose.x_m - after.size.length_m / 2.0 - (to.x_m + mover.size.length_m / 2.0);
+        assert!(gap < 0.01, "{gap}");
     }
 
     #[test]
