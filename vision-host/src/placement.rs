@@ -796,6 +796,16 @@ fn pushes_lost(
 /// R_A's outer band, not overlapping, pushed it 2-5 cm out of R_A.
 const OUTER_BAND_REACH_M: f64 = 0.03;
 
+/// The reach [`slides_lose`] gives pillow `e` in [`pushed`]: [`OUTER_BAND_REACH_M`] outside R_P,
+/// none (past touching) inside it.
+fn outer_band_reach_m(regions: &Regions, e: &Estimate) -> f64 {
+    if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
+        0.0
+    } else {
+        OUTER_BAND_REACH_M
+    }
+}
+
 /// How many pillows sliding `mover` straight through `legs` in turn ([`pushed`]: one
 /// outside R_P met within [`OUTER_BAND_REACH_M`], the others past touching) would leave
 /// hanging more than [`LOST_OVERHANG_M`] over the bed's edge (off the near edge it falls out of
@@ -810,13 +820,7 @@ fn slides_lose(
 ) -> usize {
     let mut now = estimates.to_vec();
     let mut from = *mover;
-    let reach_m = |e: &Estimate| {
-        if regions.in_placeable(e.pose.x_m, e.pose.y_m) {
-            0.0
-        } else {
-            OUTER_BAND_REACH_M
-        }
-    };
+    let reach_m = |e: &Estimate| outer_band_reach_m(regions, e);
     for to in legs {
         now = pushed(&from, &sweep_poses(&from, to).0, &now, &reach_m);
         from = Estimate { pose: *to, ..from };
@@ -4053,13 +4057,7 @@ mod tests {
         let to = BedPose::new(0.30, 0.0, 0.0);
         let other = est(1, 0.40, 0.0, 0.0);
         assert!(r.in_placeable(other.pose.x_m, other.pose.y_m));
-        let reach = |e: &Estimate| {
-            if r.in_placeable(e.pose.x_m, e.pose.y_m) {
-                0.0
-            } else {
-                OUTER_BAND_REACH_M
-            }
-        };
+        let reach = |e: &Estimate| outer_band_reach_m(&r, e);
         let after = pushed(&mover, &sweep_poses(&mover, &to).0, &[mover, other], &reach)[1];
         assert!(!r.in_placeable(after.pose.x_m, after.pose.y_m), "{after:?}");
         // the gap between the mover's leading face (x 0.40) and the pushed pillow's back
