@@ -3,8 +3,9 @@
 //!
 //! - [`check_action`]: the command itself: finite numbers, a real pillow size, the speed cap,
 //!   and the regions (a Pillow Move's pillow, via and target in R_P; a Pillow Drag's pillow in
-//!   R_A, or its grasp along the line to the base within R_A's rule
-//!   ([`niryo_one::regions::base_line_drag_test_point`]), and its target in R_P with a margin,
+//!   R_A, or its grasp along the line to the base, unmoved or moved across by the command's
+//!   grasp shift, within R_A's rule ([`niryo_one::regions::base_line_drag_test_point`]), and
+//!   its target in R_P with a margin,
 //!   closer to the robot; a point move over the bed);
 //! - [`check_plan`]: the planned joint waypoints: each inside the URDF joint limits, and the
 //!   gripper (grasp point and tool flange) never below the bed surface plus the clearance
@@ -193,16 +194,22 @@ pub fn check_action(action: &Action, ws: &Workspace) -> Result<(), RejectReason>
             // R_A's rule grasps 5.25 cm in from the centre along the line to the base; the
             // drag along that line grasps the outline where that line leaves it, which for a
             // pillow with a short side or a corner towards the robot lies further in: its
-            // grasp is checked by the same rule (the IK of the plan has the last word)
-            let along_line = niryo_one::regions::base_line_drag_test_point(
-                [c.x_m, c.y_m],
-                c.theta_rad,
-                d.pillow.size.length_m,
-                d.pillow.size.width_m,
-                ws.macros.drag_edge_inset_m,
-                ws.regions.params.drag_grasp_offset_m,
-            );
-            if !ws.regions.in_accessible(along_line[0], along_line[1]) {
+            // grasp is checked by the same rule (the IK of the plan has the last word); so is
+            // that line moved across itself by the command's grasp shift, whose grasp lies
+            // nearer the base when moved towards a nearer corner
+            let along_line = |shift_m: f64| {
+                niryo_one::regions::base_line_drag_test_point(
+                    [c.x_m, c.y_m],
+                    c.theta_rad,
+                    d.pillow.size.length_m,
+                    d.pillow.size.width_m,
+                    ws.macros.drag_edge_inset_m,
+                    ws.regions.params.drag_grasp_offset_m,
+                    shift_m,
+                )
+            };
+            let in_reach = |[x, y]: [f64; 2]| ws.regions.in_accessible(x, y);
+            if !in_reach(along_line(0.0)) && !in_reach(along_line(d.grasp_shift_m)) {
                 in_region(ws, "pillow centre", false, c.x_m, c.y_m)?;
             }
             let m = ws.safety.drag_target_margin_m;

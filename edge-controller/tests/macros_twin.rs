@@ -300,6 +300,68 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
     assert!(tried >= 2, "{tried} lines had room on the bed");
 }
 
+/// Pillows by the bed's far corners where four-pillow runs left them (held-out seeds 218 and
+/// 342, seed 140), beyond the reach of the drag along the line from the base: the edge
+/// refuses that drag as outside R_A, and accepts it with the line moved across itself towards
+/// the nearer corner (`PillowDrag::grasp_shift_m`, the shift whose grasp lies nearest the
+/// base, as the host picks it), whose grasp lies within R_A's rule. Executed on the twin's arm
+/// and physics, each brings its pillow back within R_A, at least half the pull nearer the
+/// base.
+#[test]
+fn a_pillow_by_a_far_corner_is_dragged_with_its_grasp_moved_towards_the_nearer_corner() {
+    use edge_controller::safety::check_action;
+    use niryo_one::regions::{DRAG_GRASP_OFFSET_M, base_line_drag_test_point, reaching_drag_shift_m};
+    use pillow_protocol::edge_to_host::RejectReason;
+
+    let site = Site::paper_default();
+    let ws = fine_workspace(&site);
+    for (x, y, deg) in [
+        (0.511, 0.259, 85.0f64),
+        (0.521, -0.222, -78.0),
+        (0.491, 0.257, -51.0),
+    ] {
+        let start = BedPose::new(x, y, deg.to_radians());
+        let pillow = orange(start);
+        let test_point = |shift: f64| {
+            base_line_drag_test_point(
+                [x, y],
+                start.theta_rad,
+                0.20,
+                0.13,
+                ws.macros.drag_edge_inset_m,
+                DRAG_GRASP_OFFSET_M,
+                shift,
+            )
+        };
+        let shift = reaching_drag_shift_m(test_point, |[px, py]| ws.regions.in_accessible(px, py))
+            .unwrap_or_else(|| panic!("{start:?}: no shift brings the grasp within reach"));
+        let target = radial_target(&start, &ws.regions).expect("a target in R_P");
+        let drag = |grasp_shift_m: f64| {
+            Action::PillowDrag(PillowDrag {
+                pillow,
+                target,
+                grasp_shift_m,
+                speed_percent: 40,
+            })
+        };
+        match check_action(&drag(0.0), &ws) {
+            Err(RejectReason::OutsideRegion { what, .. }) => assert_eq!(what, "pillow centre"),
+            other => panic!("{start:?} unshifted: {other:?}"),
+        }
+        check_action(&drag(shift), &ws).unwrap_or_else(|e| panic!("{start:?} shifted {shift}: {e:?}"));
+        let mut bench = twin_bench(&site, start);
+        let truth = bench.pose();
+        let end = run_on_twin(&mut bench, &drag(shift), &ws);
+        let pull = truth.x_m.hypot(truth.y_m) - target.x_m.hypot(target.y_m);
+        let nearer = truth.x_m.hypot(truth.y_m) - end.x_m.hypot(end.y_m);
+        assert!(
+            ws.regions.in_accessible(end.x_m, end.y_m) && nearer >= pull / 2.0,
+            "{truth:?} shifted {shift} → {end:?} ({nearer:.3} of {pull:.3} m nearer): {:?}",
+            bench.events
+        );
+    }
+}
+
 /// The first drag of every pillow that starts in R_A \ R_P in the four-pillow bench's first
 /// 12 scenarios (`pillowctl bench --pillows 4 --clutter 3`: toys, and blanket folds draped over
 /// pillows' edges), from the pillow's true pose, on the twin's world for that scenario

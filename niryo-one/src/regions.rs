@@ -833,7 +833,9 @@ pub fn base_line_exit_m(theta_rad: f64, length_m: f64, width_m: f64, ux: f64, uy
 /// tests. The centre itself for the rule's own case (a 13 cm side facing the robot, the
 /// default inset); further in along the line when the outline reaches further towards the
 /// base (a short side or a corner facing the robot): such a pillow can be dragged from beyond
-/// R_A.
+/// R_A. With `shift_m`, the line moved across itself as [`drag_approaches`] moves it (the
+/// grasp where that line leaves the outline, still approached along the centre's line from
+/// the base): moved towards a corner nearer the base, the grasp lies nearer it.
 pub fn base_line_drag_test_point(
     centre_in_robot_m: [f64; 2],
     theta_rad: f64,
@@ -841,13 +843,51 @@ pub fn base_line_drag_test_point(
     width_m: f64,
     inset_m: f64,
     drag_grasp_offset_m: f64,
+    shift_m: f64,
 ) -> [f64; 2] {
     let [x, y] = centre_in_robot_m;
     let (ux, uy) = away_from_base(x, y);
-    let reach = (base_line_exit_m(theta_rad, length_m, width_m, ux, uy) - inset_m).max(0.0);
-    // the grasp at centre − reach·u is the rule's grasp (offset·u from it) of this point
-    let shift = reach + drag_grasp_offset_m;
-    [x - ux * shift, y - uy * shift]
+    if shift_m == 0.0 {
+        let reach = (base_line_exit_m(theta_rad, length_m, width_m, ux, uy) - inset_m).max(0.0);
+        // the grasp at centre − reach·u is the rule's grasp (offset·u from it) of this point
+        let shift = reach + drag_grasp_offset_m;
+        return [x - ux * shift, y - uy * shift];
+    }
+    let along_line = drag_approaches(centre_in_robot_m, theta_rad, length_m, width_m, inset_m, shift_m)
+        .into_iter()
+        .rfind(|a| !a.square)
+        .map_or([x, y], |a| a.grasp_m);
+    [
+        along_line[0] - ux * drag_grasp_offset_m,
+        along_line[1] - uy * drag_grasp_offset_m,
+    ]
+}
+
+/// The grasp shifts [`reaching_drag_shift_m`] tries: 1 cm steps either way, to half a 20 cm
+/// pillow's length (the shift keeps the grasp 3 cm from a corner, so the largest come to the
+/// same point).
+pub const REACH_SHIFT_STEP_M: f64 = 0.01;
+pub const REACH_SHIFT_STEPS: usize = 10;
+
+/// Of the shifts that move the line to the base across itself, the one whose test point
+/// (`test_point(shift)`, [`base_line_drag_test_point`] for a pillow) `in_reach` accepts and that
+/// lies nearest the base (the smaller shift of equals); `None` where `in_reach` accepts none.
+/// For a pillow beyond the reach of the drag along the line from the base: moved towards a
+/// corner nearer the base, the grasp lies nearer it.
+pub fn reaching_drag_shift_m(
+    test_point: impl Fn(f64) -> [f64; 2],
+    in_reach: impl Fn([f64; 2]) -> bool,
+) -> Option<f64> {
+    let radius = |[x, y]: [f64; 2]| x.hypot(y);
+    (1..=REACH_SHIFT_STEPS)
+        .flat_map(|k| [k as f64 * REACH_SHIFT_STEP_M, -(k as f64) * REACH_SHIFT_STEP_M])
+        .map(|t| (t, test_point(t)))
+        .filter(|(_, p)| in_reach(*p))
+        .fold(None, |best: Option<(f64, [f64; 2])>, (t, p)| match best {
+            Some((_, q)) if radius(q) <= radius(p) + 1e-9 => best,
+            _ => Some((t, p)),
+        })
+        .map(|(t, _)| t)
 }
 
 /// Whether a pillow centred at the robot-frame point is in R_A, checked exactly at that point.
@@ -1201,17 +1241,57 @@ mod tests {
         let diagonal = base_line_exit_m(PI / 4.0, l, w, 1.0, 0.0);
         assert!((diagonal - 0.065 * 2f64.sqrt()).abs() < 1e-12, "{diagonal}");
         // a long side towards the robot: R_A's own case, the centre itself
-        let p = base_line_drag_test_point([0.5, 0.0], PI / 2.0, l, w, inset, offset);
+        let p = base_line_drag_test_point([0.5, 0.0], PI / 2.0, l, w, inset, offset, 0.0);
         assert!(close(p, [0.5, 0.0]), "{p:?}");
         // a short side towards the robot: its grasp lies 3.5 cm further in
-        let p = base_line_drag_test_point([0.5, 0.0], 0.0, l, w, inset, offset);
+        let p = base_line_drag_test_point([0.5, 0.0], 0.0, l, w, inset, offset, 0.0);
         assert!(close(p, [0.465, 0.0]), "{p:?}");
         // the same off the axis, along the line from the base (a half turn is the same pillow)
         let (c, r) = ([0.3, 0.4], 0.5);
         let a = 0.4f64.atan2(0.3);
         for theta in [a, a + PI] {
-            let p = base_line_drag_test_point(c, theta, l, w, inset, offset);
+            let p = base_line_drag_test_point(c, theta, l, w, inset, offset, 0.0);
             assert!(close(p, [0.3 * (r - 0.035) / r, 0.4 * (r - 0.035) / r]), "{p:?}");
         }
+    }
+
+    #[test]
+    fn a_line_moved_towards_the_nearer_corner_tests_a_grasp_nearer_the_base() {
+        let (l, w, inset, offset) = (0.20, 0.13, DRAG_EDGE_INSET_M, -0.0525);
+        let radius = |p: [f64; 2]| p[0].hypot(p[1]);
+        // by a far corner (seen on the twin, held-out seed 342), a corner towards the base
+        let (c, theta) = ([0.521, -0.222], -78f64.to_radians());
+        let at = |s: f64| base_line_drag_test_point(c, theta, l, w, inset, offset, s);
+        let middle = at(0.0);
+        // the unmoved line through drag_approaches' last resort is the same point
+        let (ux, uy) = away_from_base(c[0], c[1]);
+        let line = drag_approaches(c, theta, l, w, inset, 0.0).pop().unwrap();
+        assert!(!line.square);
+        let via_line = [line.grasp_m[0] - ux * offset, line.grasp_m[1] - uy * offset];
+        assert!(
+            (via_line[0] - middle[0]).hypot(via_line[1] - middle[1]) < 1e-9,
+            "{via_line:?} {middle:?}"
+        );
+        // one way nearer the base, the other further
+        assert!(
+            radius(at(-0.04)) < radius(middle) - 0.01,
+            "{:?} {middle:?}",
+            at(-0.04)
+        );
+        assert!(radius(at(0.04)) > radius(middle), "{:?} {middle:?}", at(0.04));
+        // the shift chosen: within a reach that refuses the middle, the nearest the base
+        let within = |p: [f64; 2]| radius(p) <= radius(middle) - 0.01;
+        let t = reaching_drag_shift_m(at, within).unwrap();
+        assert!(t < 0.0, "{t}");
+        for k in 1..=REACH_SHIFT_STEPS {
+            for s in [k as f64 * REACH_SHIFT_STEP_M, -(k as f64) * REACH_SHIFT_STEP_M] {
+                let p = at(s);
+                assert!(
+                    !within(p) || radius(p) >= radius(at(t)) - 1e-9,
+                    "{s}: {p:?} nearer than {t}"
+                );
+            }
+        }
+        assert_eq!(reaching_drag_shift_m(at, |_| false), None);
     }
 }
