@@ -317,8 +317,10 @@ pub fn free_drag_target(
             let after = then_to.map_or(0.0, |goal| sweep_overlap_m(&at_p, goal, estimates, clutter));
             let push = drag_overlap_m(mover, p, estimates, clutter) + after;
             // each slide on the estimates as they are now, as the push is
-            let loses = slides_lose(mover, &[*p], estimates, regions, bed)
-                + then_to.map_or(0, |goal| slides_lose(&at_p, &[*goal], estimates, regions, bed));
+            let loses = slides_lose(mover, &[*p], estimates, regions, bed, clutter)
+                + then_to.map_or(0, |goal| {
+                    slides_lose(&at_p, &[*goal], estimates, regions, bed, &[])
+                });
             (loses, !ends_clear(p), push, *p)
         })
         .fold(
@@ -529,27 +531,14 @@ fn carried_push_m(
     weight: &dyn Fn(&Estimate) -> f64,
     with_flat: bool,
 ) -> f64 {
-    let Some(end) = poses.last() else { return 0.0 };
-    let reaches = |at: &BedPose, c: &Clutter, e: &Estimate, grow_m: f64| {
-        let (dx, dy) = (c.x_m - at.x_m, c.y_m - at.y_m);
-        let (s, co) = at.theta_rad.sin_cos();
-        let (along, across) = (co * dx + s * dy, -s * dx + co * dy);
-        along.abs() <= 0.5 * e.size.length_m + grow_m && across.abs() <= 0.5 * e.size.width_m + grow_m
-    };
-    clutter
+    carried_paths(mover, poses, clutter, with_flat)
         .iter()
-        .filter(|c| with_flat || !c.is_flat())
-        .map(|c| {
-            let Some(k) = poses.iter().position(|at| reaches(at, c, mover, c.radius_m)) else {
-                return 0.0;
-            };
-            let from = if k == 0 { &mover.pose } else { &poses[k - 1] };
-            let (dx, dy) = (end.x_m - from.x_m, end.y_m - from.y_m);
-            let steps = (dx.hypot(dy) / 0.01).ceil() as usize;
+        .map(|(c, dx, dy)| {
+            let steps = (dx.hypot(*dy) / 0.01).ceil() as usize;
             if steps == 0 {
                 return 0.0;
             }
-            let step_m = dx.hypot(dy) / steps as f64;
+            let step_m = dx.hypot(*dy) / steps as f64;
             (1..=steps)
                 .map(|j| {
                     let t = j as f64 / steps as f64;
@@ -560,7 +549,7 @@ fn carried_push_m(
                     };
                     estimates
                         .iter()
-                        .filter(|e| e.id != mover.id && reaches(&e.pose, &at, e, 0.0))
+                        .filter(|e| e.id != mover.id && clutter_in_footprint(&e.pose, &at, e, 0.0))
                         .map(weight)
                         .fold(0.0, f64::max)
                 })
@@ -568,6 +557,73 @@ fn carried_push_m(
                 * step_m
         })
         .sum()
+}
+
+/// Whether blob `c`'s centre lies within `e`'s footprint at `at`, grown by `grow_m`.
+fn clutter_in_footprint(at: &BedPose, c: &Clutter, e: &Estimate, grow_m: f64) -> bool {
+    let (dx, dy) = (c.x_m - at.x_m, c.y_m - at.y_m);
+    let (s, co) = at.theta_rad.sin_cos();
+    let (along, across) = (co * dx + s * dy, -s * dx + co * dy);
+    along.abs() <= 0.5 * e.size.length_m + grow_m && across.abs() <= 0.5 * e.size.width_m + grow_m
+}
+
+/// The clutter `mover` carries on its slide through `poses` ([`carried_push_m`]): each blob its
+/// footprint reaches (grown by the blob's radius), with how far it is carried from where it
+/// lies (the rest of the slide from the pose before it was reached).
+fn carried_paths(
+    mover: &Estimate,
+    poses: &[BedPose],
+    clutter: &[Clutter],
+    with_flat: bool,
+) -> Vec<(Clutter, f64, f64)> {
+    let Some(end) = poses.last() else {
+        return Vec::new();
+    };
+    clutter
+        .iter()
+        .filter(|c| with_flat || !c.is_flat())
+        .filter_map(|c| {
+            let k = poses
+                .iter()
+                .position(|at| clutter_in_footprint(at, c, mover, c.radius_m))?;
+            let from = if k == 0 { &mover.pose } else { &poses[k - 1] };
+            Some((*c, end.x_m - from.x_m, end.y_m - from.y_m))
+        })
+        .collect()
+}
+
+/// `estimates` after the blobs a drag of `mover` through `poses` carries ([`carried_paths`],
+/// the flat folds included) push the pillows their centres come into: each such pillow moved on
+/// by the rest of the blob's carry, from where its centre first lies in the footprint. Seen on
+/// the twin (four-pillow held-out seed 381): a drag carried a flat fold 12 cm towards the near
+/// edge, into a pillow placed there, and pushed it 5 cm, off the bed.
+fn carried_pushed(
+    mover: &Estimate,
+    poses: &[BedPose],
+    estimates: &[Estimate],
+    clutter: &[Clutter],
+) -> Vec<Estimate> {
+    let mut out = estimates.to_vec();
+    for (c, dx, dy) in carried_paths(mover, poses, clutter, true) {
+        let steps = (dx.hypot(dy) / 0.01).ceil() as usize;
+        for e in out.iter_mut().filter(|e| e.id != mover.id) {
+            let entered = (1..=steps).find(|&j| {
+                let t = j as f64 / steps as f64;
+                let at = Clutter {
+                    x_m: c.x_m + t * dx,
+                    y_m: c.y_m + t * dy,
+                    ..c
+                };
+                clutter_in_footprint(&e.pose, &at, e, 0.0)
+            });
+            if let Some(j) = entered {
+                let rest = 1.0 - j as f64 / steps as f64;
+                e.pose.x_m += rest * dx;
+                e.pose.y_m += rest * dy;
+            }
+        }
+    }
+    out
 }
 
 /// How far `mover`'s footprint (grown by 1 cm) touches other pillows while sliding straight
@@ -786,8 +842,14 @@ fn pushes_lost(
     estimates: &[Estimate],
     regions: &Regions,
     bed: Option<&Bed>,
+    clutter: &[Clutter],
 ) -> usize {
-    slides_lose(mover, &action_legs(action), estimates, regions, bed)
+    let carried = if matches!(action, Action::PillowDrag(_)) {
+        clutter
+    } else {
+        &[]
+    };
+    slides_lose(mover, &action_legs(action), estimates, regions, bed, carried)
 }
 
 /// How near (m) a slide's footprint may come to a pillow outside R_P before [`slides_lose`]
@@ -817,12 +879,15 @@ fn slides_lose(
     estimates: &[Estimate],
     regions: &Regions,
     bed: Option<&Bed>,
+    carried: &[Clutter],
 ) -> usize {
     let mut now = estimates.to_vec();
     let mut from = *mover;
     let reach_m = |e: &Estimate| outer_band_reach_m(regions, e);
     for to in legs {
-        now = pushed(&from, &sweep_poses(&from, to).0, &now, &reach_m);
+        let poses = sweep_poses(&from, to).0;
+        now = pushed(&from, &poses, &now, &reach_m);
+        now = carried_pushed(&from, &poses, &now, carried);
         from = Estimate { pose: *to, ..from };
     }
     let kept = |e: &Estimate| {
@@ -1299,7 +1364,7 @@ fn make_way(
             .into_iter()
             .filter(|(_, p)| {
                 sweep_overlap_m(e, p, estimates, clutter) == 0.0
-                    && slides_lose(e, &[*p], estimates, regions, policy.bed.as_ref()) == 0
+                    && slides_lose(e, &[*p], estimates, regions, policy.bed.as_ref(), &[]) == 0
             })
             .take(10)
         {
@@ -1618,7 +1683,7 @@ fn plan_cost(
             weighted_overlap_m(m, to, &sim, clutter, &weight, drag)
         }) + CONTACT_WEIGHT
             * action_sweep(&sim[i], &action, |m, to| sweep_contact_m(m, to, &sim, regions));
-        cost.lost += pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref());
+        cost.lost += pushes_lost(&sim[i], &action, &sim, regions, policy.bed.as_ref(), clutter);
         if let Action::PillowDrag(d) = &action {
             if drag_lands_on_pillow(&sim[i], &sim) {
                 cost.landings += 1;
@@ -4160,7 +4225,7 @@ mod tests {
             grasp_offset_m: [0.0, 0.0],
             speed_percent: 40,
         });
-        assert_eq!(pushes_lost(&mover, &slide, &all, &r, Some(&bed)), 1);
+        assert_eq!(pushes_lost(&mover, &slide, &all, &r, Some(&bed), &[]), 1);
         // met past touching only (the model before), it is not pushed at all
         let legs = action_legs(&slide);
         let mut now = all.to_vec();
@@ -4180,6 +4245,53 @@ mod tests {
             &|_| OUTER_BAND_REACH_M,
         );
         assert_eq!(after[1].pose, beside.pose);
+    }
+
+    #[test]
+    fn a_drag_that_carries_a_flat_fold_into_a_pillow_by_the_near_edge_loses_it() {
+        // four-pillow held-out seed 381's fifth decision: pillow 1 placed by the near edge, a
+        // flat blanket fold between it and pillow 3, which is dragged in past the fold; on the
+        // twin the fold was carried 12 cm and pushed pillow 1 off the bed
+        let (bed, r) = paper_site();
+        let placed = est(1, 0.194, -0.097, (-74.4f64).to_radians());
+        let mover = est(3, 0.494, -0.161, 65.9f64.to_radians());
+        let others = [(0, 0.407, 0.021, 41.3f64), (2, 0.3182, 0.209, 26.0)];
+        let [a, b] = others.map(|(id, x, y, deg)| est(id, x, y, deg.to_radians()));
+        let all = [a, b, mover, placed];
+        let fold = Clutter {
+            x_m: 0.337,
+            y_m: -0.127,
+            radius_m: 0.087,
+            height_m: 0.011,
+        };
+        assert!(fold.is_flat());
+        let drag = Action::PillowDrag(PillowDrag {
+            pillow: PillowRef {
+                id: mover.id,
+                pose: mover.pose,
+                size: mover.size,
+            },
+            target: BedPose::new(0.321, -0.197, mover.pose.theta_rad),
+            grasp_shift_m: 0.0,
+            speed_percent: 40,
+        });
+        // the footprint alone pushes none; the fold it carries pushes pillow 1 off
+        assert_eq!(pushes_lost(&mover, &drag, &all, &r, Some(&bed), &[]), 0);
+        assert_eq!(pushes_lost(&mover, &drag, &all, &r, Some(&bed), &[fold]), 1);
+        let after = carried_pushed(&mover, &sweep_poses(&mover, &target_of(&drag)).0, &all, &[fold]);
+        assert!(after[3].pose.x_m < all[3].pose.x_m - 0.05, "{:?}", after[3].pose);
+        assert_eq!(after[0].pose, all[0].pose);
+        // a Move carrying the same fold is a slide: its pushes are counted, not its losses
+        let slide = Action::PillowMove(pillow_move(
+            PillowRef {
+                id: mover.id,
+                pose: mover.pose,
+                size: mover.size,
+            },
+            target_of(&drag),
+            &policy(Strategy::Default),
+        ));
+        assert_eq!(pushes_lost(&mover, &slide, &all, &r, Some(&bed), &[fold]), 0);
     }
 
     #[test]
@@ -4223,7 +4335,7 @@ mod tests {
         // the target chosen before (pushing least): on the twin the pull carried pillow 0 7 cm
         // towards the near edge and it fell off; the push model sees it go
         let before = BedPose::new(0.2408, 0.0561, mover.pose.theta_rad);
-        assert_eq!(pushes_lost(&mover, &drag(before), &all, &r, Some(&bed)), 1);
+        assert_eq!(pushes_lost(&mover, &drag(before), &all, &r, Some(&bed), &[]), 1);
         let t = free_drag_target(
             &mover,
             &r,
@@ -4236,7 +4348,11 @@ mod tests {
         )
         .unwrap();
         assert!(r.in_placeable(t.x_m, t.y_m));
-        assert_eq!(pushes_lost(&mover, &drag(t), &all, &r, Some(&bed)), 0, "{t:?}");
+        assert_eq!(
+            pushes_lost(&mover, &drag(t), &all, &r, Some(&bed), &[]),
+            0,
+            "{t:?}"
+        );
         // nor does the slide from there to the goal lose one
         let slide = Action::PillowMove(pillow_move(
             PillowRef {
@@ -4248,7 +4364,7 @@ mod tests {
             &p,
         ));
         let at_t = Estimate { pose: t, ..mover };
-        assert_eq!(pushes_lost(&at_t, &slide, &all, &r, Some(&bed)), 0, "{t:?}");
+        assert_eq!(pushes_lost(&at_t, &slide, &all, &r, Some(&bed), &[]), 0, "{t:?}");
     }
 
     #[test]
