@@ -844,11 +844,7 @@ fn pushes_lost(
     bed: Option<&Bed>,
     clutter: &[Clutter],
 ) -> usize {
-    let carried = if matches!(action, Action::PillowDrag(_)) {
-        clutter
-    } else {
-        &[]
-    };
+    let carried = if carries_flat_folds(action) { clutter } else { &[] };
     slides_lose(mover, &action_legs(action), estimates, regions, bed, carried)
 }
 
@@ -1678,7 +1674,7 @@ fn plan_cost(
         // both waiting; the one in R_P was slid to its goal first, through the other, which
         // went out of R_A)
         let weight = |e: &Estimate| nudge_weight(regions, e);
-        let drag = matches!(action, Action::PillowDrag(_));
+        let drag = carries_flat_folds(&action);
         cost.push_m += action_sweep(&sim[i], &action, |m, to| {
             weighted_overlap_m(m, to, &sim, clutter, &weight, drag)
         }) + CONTACT_WEIGHT
@@ -1707,10 +1703,16 @@ fn plan_cost(
 /// How far `action` slides `mover` through the other pillows ([`sweep_overlap_m`]), through a
 /// Move's via if it has one; a drag's with the flat folds it carries ([`drag_overlap_m`]).
 fn action_push_m(mover: &Estimate, action: &Action, estimates: &[Estimate], clutter: &[Clutter]) -> f64 {
-    let drag = matches!(action, Action::PillowDrag(_));
+    let drag = carries_flat_folds(action);
     action_sweep(mover, action, |m, to| {
         weighted_overlap_m(m, to, estimates, clutter, &|_| 1.0, drag)
     })
+}
+
+/// Whether `action`'s slide carries the flat blanket folds it meets ([`Clutter::is_flat`]):
+/// a drag's pull does, no other slide ([`carried_push_m`], [`carried_pushed`]).
+fn carries_flat_folds(action: &Action) -> bool {
+    matches!(action, Action::PillowDrag(_))
 }
 
 /// The straight legs `action` slides its pillow through: a Move's via and target, or a Drag's
