@@ -310,7 +310,9 @@ fn a_pillow_beyond_r_a_with_a_short_side_to_the_robot_is_dragged_along_the_line(
 #[test]
 fn a_pillow_by_a_far_corner_is_dragged_with_its_grasp_moved_towards_the_nearer_corner() {
     use edge_controller::safety::check_action;
-    use niryo_one::regions::{DRAG_GRASP_OFFSET_M, base_line_drag_test_point, reaching_drag_shift_m};
+    use niryo_one::regions::{
+        DRAG_GRASP_OFFSET_M, base_line_drag_test_point, max_drag_grasp_shift_m, reaching_drag_shift_m,
+    };
     use pillow_protocol::edge_to_host::RejectReason;
 
     let site = Site::paper_default();
@@ -333,7 +335,8 @@ fn a_pillow_by_a_far_corner_is_dragged_with_its_grasp_moved_towards_the_nearer_c
                 shift,
             )
         };
-        let shift = reaching_drag_shift_m(test_point, |[px, py]| ws.regions.in_accessible(px, py))
+        let in_reach = |[px, py]: [f64; 2]| ws.regions.in_accessible(px, py);
+        let shift = reaching_drag_shift_m(test_point, in_reach, max_drag_grasp_shift_m(0.20, 0.13))
             .unwrap_or_else(|| panic!("{start:?}: no shift brings the grasp within reach"));
         let target = radial_target(&start, &ws.regions).expect("a target in R_P");
         let drag = |grasp_shift_m: f64| {

@@ -871,16 +871,19 @@ pub const REACH_SHIFT_STEPS: usize = 10;
 
 /// Of the shifts that move the line to the base across itself, the one whose test point
 /// (`test_point(shift)`, [`base_line_drag_test_point`] for a pillow) `in_reach` accepts and that
-/// lies nearest the base (the smaller shift of equals); `None` where `in_reach` accepts none.
-/// For a pillow beyond the reach of the drag along the line from the base: moved towards a
-/// corner nearer the base, the grasp lies nearer it.
+/// lies nearest the base (the smaller shift of equals), no shift beyond `max_shift_m` (what the
+/// edge accepts, [`max_drag_grasp_shift_m`]); `None` where `in_reach` accepts none. For a pillow
+/// beyond the reach of the drag along the line from the base: moved towards a corner nearer
+/// the base, the grasp lies nearer it.
 pub fn reaching_drag_shift_m(
     test_point: impl Fn(f64) -> [f64; 2],
     in_reach: impl Fn([f64; 2]) -> bool,
+    max_shift_m: f64,
 ) -> Option<f64> {
     let radius = |[x, y]: [f64; 2]| x.hypot(y);
     (1..=REACH_SHIFT_STEPS)
         .flat_map(|k| [k as f64 * REACH_SHIFT_STEP_M, -(k as f64) * REACH_SHIFT_STEP_M])
+        .filter(|t| t.abs() <= max_shift_m + 1e-12)
         .map(|t| (t, test_point(t)))
         .filter(|(_, p)| in_reach(*p))
         .fold(None, |best: Option<(f64, [f64; 2])>, (t, p)| match best {
@@ -1281,7 +1284,9 @@ mod tests {
         assert!(radius(at(0.04)) > radius(middle), "{:?} {middle:?}", at(0.04));
         // the shift chosen: within a reach that refuses the middle, the nearest the base
         let within = |p: [f64; 2]| radius(p) <= radius(middle) - 0.01;
-        let t = reaching_drag_shift_m(at, within).unwrap();
+        let t = reaching_drag_shift_m(at, within, max_drag_grasp_shift_m(l, w)).unwrap();
+        // none beyond what the edge accepts
+        assert_eq!(reaching_drag_shift_m(at, within, 0.005), None);
         assert!(t < 0.0, "{t}");
         for k in 1..=REACH_SHIFT_STEPS {
             for s in [k as f64 * REACH_SHIFT_STEP_M, -(k as f64) * REACH_SHIFT_STEP_M] {
@@ -1292,6 +1297,9 @@ mod tests {
                 );
             }
         }
-        assert_eq!(reaching_drag_shift_m(at, |_| false), None);
+        assert_eq!(
+            reaching_drag_shift_m(at, |_| false, max_drag_grasp_shift_m(l, w)),
+            None
+        );
     }
 }

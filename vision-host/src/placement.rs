@@ -1792,6 +1792,7 @@ fn drag_shift_m(regions: &Regions, e: &Estimate, strategy: Strategy) -> Option<f
             niryo_one::regions::reaching_drag_shift_m(
                 |shift_m| drag_test_point(e, shift_m),
                 |[x, y]| regions.in_accessible(x, y),
+                niryo_one::regions::max_drag_grasp_shift_m(e.size.length_m, e.size.width_m),
             )
         })
         .flatten()
